@@ -1,0 +1,379 @@
+"""Numba kernels of the Titze & Hunter (2007) posturing model.
+
+The state vector (22 first-order variables; the paper counts 44 by listing each variable and
+its derivative separately, TH2007 "Solution of the combined differential equations"):
+
+====  ===========================================================  ======
+index  quantity                                                      unit
+====  ===========================================================  ======
+0-6    tissue forces F_i, i = LCA, IA, PCA, CT, TA, LIG, MUC (eq. 11)  N
+7-11   active internal stresses sigma_i of the five muscles (eq. 12)   Pa
+12,13  rotational CTJ strain eps_r and its rate (eq. 9)               1, 1/s
+14,15  translational CTJ strain eps_t and its rate (eq. 10)           1, 1/s
+16,17  arytenoid x-translation xi_a and its rate (eq. 6)              m, m/s
+18,19  arytenoid y-translation psi_a and its rate (eq. 7)             m, m/s
+20,21  arytenoid rotation theta_a and its rate (eq. 8)                rad, rad/s
+====  ===========================================================  ======
+
+Sign conventions (model.md 1.2, consistent with eqs. 14-15 and the muscles' roles): x is
+medio-lateral, positive lateral (xi02 > 0 is an open half-glottis); y is antero-posterior,
+positive anterior; theta_a > 0 is counter-clockwise rotation of the right arytenoid, which
+adducts the vocal process.
+
+Choices where the sources are silent or disagree (each is tested in tests/test_posture.py):
+
+* LCA, IA and PCA strains follow the TBCM code, eps_i = -f gamma_i theta_a / L_i with f = 0.7
+  [C-A]; a strain along the full line of action makes TA abductory and stops LCA closing the
+  glottis (model.md 1.10).
+* CT strain eps_CT = -(L0 / L_CT)(eps_t cos(phi) + (w / h) eps_r): the CT shortening that does
+  the work F_4 cos(phi) d(L0 eps_t) of eq. 10 and w F_4 d(theta) of eq. 9.  (The TBCM code
+  divides by cos(phi), which is not consistent with eq. 10.)
+* The ligament and mucosa act on the cricothyroid joint (eqs. 9-10 with F5 + F6 + F7, as TBCM
+  does) but, having no Table 1 entry, not on the arytenoid.
+* Vocal-process collision (not in TH2007): a lateral force at the tip of stiffness
+  20 kappa(theta) / R^2 with a cubic term, as TBCM adds; the rotational damping is raised ten
+  times in contact, blended in smoothly over ``collision_smoothing_m`` of penetration.
+
+All kernels are pure: they write into arrays they are given and return a status (0 = ok).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# --- state layout ------------------------------------------------------------------------------
+N_STATE = 22
+I_F = 0  # forces 0..6
+I_SIG = 7  # active stresses 7..11
+I_ER, I_DER, I_ET, I_DET = 12, 13, 14, 15
+I_XA, I_DXA, I_YA, I_DYA, I_TH, I_DTH = 16, 17, 18, 19, 20, 21
+T_LCA, T_IA, T_PCA, T_CT, T_TA, T_LIG, T_MUC = 0, 1, 2, 3, 4, 5, 6
+
+# --- derived outputs (columns of `derived`) ----------------------------------------------------
+D_XI02, D_PSI02, D_EPS, D_EPS_A, D_EPS_R, D_EPS_T = 0, 1, 2, 3, 4, 5
+D_ANGLE, D_POST_GAP, D_PGO_AREA = 6, 7, 8
+D_STRESS = 9  # absolute tissue stresses sigma_i = F_i / A_i + sigma_ref_i, 9..15
+N_DERIVED = 16
+
+# --- scalar parameter vector (order of params.SCALAR_FIELDS; checked by a test) ----------------
+S_X_CAJ, S_Y_CAJ, S_X02, S_L0, S_MA, S_IA = 0, 1, 2, 3, 4, 5
+S_KX, S_KY, S_KT_Q, S_KT_QQ, S_KT_LIM = 6, 7, 8, 9, 10
+S_KAPPA, S_KAPPA_Q, S_KAPPA_QQ, S_KAPPA_LIM = 11, 12, 13, 14
+S_DX, S_DY, S_DR, S_CONTACT_DAMP = 15, 16, 17, 18
+S_COL_FACTOR, S_COL_CUBIC, S_COL_SMOOTH = 19, 20, 21
+S_IR, S_MT, S_W, S_H, S_COSPHI = 22, 23, 24, 25, 26
+S_KR, S_KR_T, S_KR_Q, S_KR_QQ, S_KR_LIM = 27, 28, 29, 30, 31
+S_KTR, S_KTR_ROT, S_KTR_Q, S_KTR_QQ, S_KTR_LIM = 32, 33, 34, 35, 36
+S_CTJ_DR, S_CTJ_DT, S_ROT_STRAIN, S_POST_HALF, S_POST_LEN = 37, 38, 39, 40, 41
+N_SCALARS = 42
+
+# --- tissue matrix columns (order of params.TISSUE_COLUMNS) -------------------------------------
+C_L, C_A, C_S0, C_S2, C_E1, C_E2, C_BEXP, C_SM = 0, 1, 2, 3, 4, 5, 6, 7
+C_EM, C_BLEN, C_EDM, C_TA, C_TP, C_TS = 8, 9, 10, 11, 12, 13
+C_ALPHA, C_BETA, C_GAMMA, C_SREF = 14, 15, 16, 17
+N_TISSUE_COLUMNS = 18
+
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+
+
+@njit(cache=True)
+def passive_law(eps, s0, s2, e1, e2, B):
+    """Passive stress (Pa) and tangent modulus (Pa) at strain eps.
+
+    Titze (2006) eqs. 2.62-2.63; Hunter, Titze & Alipour (2004) eqs. 13-14:
+    0 below eps1; linear -(s0/e1)(eps - e1) up to eps2; plus s2 [exp(B x) - B x - 1], x = eps - eps2.
+    """
+    if eps < e1:
+        return 0.0, 0.0
+    modulus = -s0 / e1
+    stress = modulus * (eps - e1)
+    if eps > e2:
+        x = eps - e2
+        ex = math.exp(B * x)
+        stress += s2 * (ex - B * x - 1.0)
+        modulus += s2 * B * (ex - 1.0)
+    return stress, modulus
+
+
+@njit(cache=True)
+def velocity_factor(x):
+    """Hill-type stress-velocity factor g(x), x = strain rate / maximum strain rate.
+
+    Titze's posture.for (Hunter et al. 2004 eqs. 18-20): shortening (x <= 0)
+    g = max(0, (x + 1)/(1 - 3x)); lengthening g = (x + 1/9)/((5/9) x + 1/9), which tends to 1.8.
+    """
+    if x <= 0.0:
+        g = (x + 1.0) / (1.0 - 3.0 * x)
+        return g if g > 0.0 else 0.0
+    return (x + 1.0 / 9.0) / ((5.0 / 9.0) * x + 1.0 / 9.0)
+
+
+@njit(cache=True)
+def hardening(x, quad, quart, limit):
+    """Nonlinear stiffness factor 1 + quad x^2 + H(|x| - limit) quart (|x| - limit)^4 (Titze 2006 3.14-3.19)."""
+    ax = abs(x)
+    f = 1.0 + quad * x * x
+    if ax > limit:
+        d = ax - limit
+        f += quart * d * d * d * d
+    return f
+
+
+@njit(cache=True)
+def smoothstep(u):
+    """0 for u <= 0, 1 for u >= 1, 3u^2 - 2u^3 between (C1)."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u * u * (3.0 - 2.0 * u)
+
+
+@njit(cache=True)
+def kinematics(y, scal):
+    """Vocal-process position and vocal-fold strain from the joint state.
+
+    Returns (xi02, psi02, eps, eps_a, deps_dt, dxi02_dt) following TH2007 eqs. 13-17:
+    xi02 = xCAJ - (xCAJ - x02) cos(th) + yCAJ sin(th) + xi_a                      (14)
+    psi02 = yCAJ (1 - cos th) - (xCAJ - x02) sin th + psi_a - L0 (eps_r + eps_t)   (15)
+    eps = -psi02 / L0 = eps_a + eps_r + eps_t                                       (16, 13)
+    eps_a = -[yCAJ (1 - cos th) - (xCAJ - x02) sin th + psi_a] / L0                 (17)
+    """
+    xc = scal[S_X_CAJ]
+    yc = scal[S_Y_CAJ]
+    x0 = scal[S_X02]
+    L0 = scal[S_L0]
+    th = y[I_TH]
+    dth = y[I_DTH]
+    c = math.cos(th)
+    s = math.sin(th)
+    eps_a = -(yc * (1.0 - c) - (xc - x0) * s + y[I_YA]) / L0
+    deps_a = -(yc * s * dth - (xc - x0) * c * dth + y[I_DYA]) / L0
+    eps = eps_a + y[I_ER] + y[I_ET]
+    deps = deps_a + y[I_DER] + y[I_DET]
+    xi02 = xc - (xc - x0) * c + yc * s + y[I_XA]
+    dxi02 = (xc - x0) * s * dth + yc * c * dth + y[I_DXA]
+    psi02 = -L0 * eps
+    return xi02, psi02, eps, eps_a, deps, dxi02
+
+
+@njit(cache=True)
+def tissue_strain(i, y, eps, deps, scal, tis):
+    """Strain and strain rate of tissue i (see module docstring for the choices)."""
+    L = tis[i, C_L]
+    L0 = scal[S_L0]
+    if i == T_LCA or i == T_IA or i == T_PCA:
+        k = -scal[S_ROT_STRAIN] * tis[i, C_GAMMA] / L
+        return k * y[I_TH], k * y[I_DTH]
+    if i == T_CT:
+        k = -L0 / L
+        wh = scal[S_W] / scal[S_H]
+        cphi = scal[S_COSPHI]
+        return (k * (y[I_ET] * cphi + wh * y[I_ER]), k * (y[I_DET] * cphi + wh * y[I_DER]))
+    r = L0 / L
+    return eps * r, deps * r
+
+
+@njit(cache=True)
+def rhs(y, act, scal, tis, dydt):
+    """dy/dt of the posture state y (shape (22,)) for muscle activations act (shape (5,)).
+
+    Writes dydt in place.  Equations of TH2007: Kelvin model (11)-(12), CAJ (6)-(8), CTJ (9)-(10),
+    coupled by the adductory strain (13)-(17).
+    """
+    xi02, psi02, eps, eps_a, deps, dxi02 = kinematics(y, scal)
+
+    # ---- Kelvin force and active stress of every tissue (eqs. 11-12) -----------------------
+    for i in range(7):
+        e, de = tissue_strain(i, y, eps, deps, scal, tis)
+        sp, E = passive_law(e, tis[i, C_S0], tis[i, C_S2], tis[i, C_E1], tis[i, C_E2], tis[i, C_BEXP])
+        sp -= tis[i, C_SREF]
+        sig = 0.0
+        if i < 5:
+            sig = y[I_SIG + i]
+            # (12)  t_a dsigma/dt + sigma = a sigma_m f(eps) g(eps_dot)
+            f = 1.0 - tis[i, C_BLEN] * (e - tis[i, C_EM]) ** 2
+            if f < 0.0:
+                f = 0.0
+            g = velocity_factor(de / tis[i, C_EDM])
+            dydt[I_SIG + i] = (act[i] * tis[i, C_SM] * f * g - sig) / tis[i, C_TA]
+        # (11)  t_s dF/dt + F = A [sigma_p(eps) + t_p E(eps) eps_dot + sigma]
+        dydt[I_F + i] = (tis[i, C_A] * (sp + tis[i, C_TP] * E * de + sig) - y[I_F + i]) / tis[i, C_TS]
+
+    # ---- muscle forces on the arytenoid (sums of eqs. 6-8) ------------------------------------
+    fx = 0.0
+    fy = 0.0
+    torque = 0.0
+    for i in range(7):
+        F = y[I_F + i]
+        fx += tis[i, C_ALPHA] * F
+        fy += tis[i, C_BETA] * F
+        torque += tis[i, C_GAMMA] * F
+
+    # ---- vocal-process collision (TBCM addition) ------------------------------------------------
+    th = y[I_TH]
+    xc = scal[S_X_CAJ]
+    yc = scal[S_Y_CAJ]
+    x0 = scal[S_X02]
+    kappa = scal[S_KAPPA] * hardening(th, scal[S_KAPPA_Q], scal[S_KAPPA_QQ], scal[S_KAPPA_LIM])
+    damp_r = scal[S_DR]
+    pen = -xi02
+    if pen > 0.0:
+        R2 = yc * yc + (xc - x0) * (xc - x0)
+        kcol = scal[S_COL_FACTOR] * kappa / R2
+        fcol = kcol * pen * (1.0 + scal[S_COL_CUBIC] * pen * pen / R2)
+        # tip position relative to the CAJ centre, y component (eq. 15 without translations)
+        ry = -yc * math.cos(th) - (xc - x0) * math.sin(th)
+        fx += fcol
+        torque += -ry * fcol
+        damp_r *= 1.0 + (scal[S_CONTACT_DAMP] - 1.0) * smoothstep(pen / scal[S_COL_SMOOTH])
+
+    # ---- cricoarytenoid joint (eqs. 6-8) ----------------------------------------------------------
+    xa = y[I_XA]
+    ya = y[I_YA]
+    kx = scal[S_KX] * hardening(xa, scal[S_KT_Q], scal[S_KT_QQ], scal[S_KT_LIM])
+    ky = scal[S_KY] * hardening(ya, scal[S_KT_Q], scal[S_KT_QQ], scal[S_KT_LIM])
+    dydt[I_XA] = y[I_DXA]
+    dydt[I_DXA] = (fx - scal[S_DX] * y[I_DXA] - kx * xa) / scal[S_MA]
+    dydt[I_YA] = y[I_DYA]
+    dydt[I_DYA] = (fy - scal[S_DY] * y[I_DYA] - ky * ya) / scal[S_MA]
+    dydt[I_TH] = y[I_DTH]
+    dydt[I_DTH] = (torque - damp_r * y[I_DTH] - kappa * th) / scal[S_IA]
+
+    # ---- cricothyroid joint (eqs. 9-10) -------------------------------------------------------------
+    L0 = scal[S_L0]
+    h = scal[S_H]
+    d_r = L0 * y[I_ER]
+    d_t = L0 * y[I_ET]
+    th_ct = d_r / h
+    kr = scal[S_KR] * (1.0 + scal[S_KR_T] * abs(d_t)) * hardening(
+        th_ct, scal[S_KR_Q], scal[S_KR_QQ], scal[S_KR_LIM]
+    )
+    kt = (
+        scal[S_KTR]
+        * (1.0 + scal[S_KTR_ROT] * abs(d_r) / (math.pi * h))
+        * hardening(d_t, scal[S_KTR_Q], scal[S_KTR_QQ], scal[S_KTR_LIM])
+    )
+    f_ct = y[I_F + T_CT]
+    f_vf = y[I_F + T_TA] + y[I_F + T_LIG] + y[I_F + T_MUC]
+    # (9)  (Ir L0/h) eps_r'' = w F4 - h (F5+F6+F7) - kr (L0/h) eps_r - d_r (L0/h) eps_r'
+    Ieff = scal[S_IR] * L0 / h
+    dydt[I_ER] = y[I_DER]
+    dydt[I_DER] = (
+        scal[S_W] * f_ct - h * f_vf - kr * (L0 / h) * y[I_ER] - scal[S_CTJ_DR] * (L0 / h) * y[I_DER]
+    ) / Ieff
+    # (10) Mt L0 eps_t'' = F4 cos(phi) - (F5+F6+F7) - kt L0 eps_t - d_t L0 eps_t'
+    Meff = scal[S_MT] * L0
+    dydt[I_ET] = y[I_DET]
+    dydt[I_DET] = (
+        f_ct * scal[S_COSPHI] - f_vf - kt * L0 * y[I_ET] - scal[S_CTJ_DT] * L0 * y[I_DET]
+    ) / Meff
+
+
+@njit(cache=True)
+def _interp_row(t, act_t, act_v, j, out):
+    """Linear interpolation of the activation table at time t (held beyond its ends).
+
+    j is a search hint (index of the segment used last); the new hint is returned.
+    """
+    m = act_t.shape[0]
+    if m == 1 or t <= act_t[0]:
+        for k in range(5):
+            out[k] = act_v[0, k]
+        return 0
+    if t >= act_t[m - 1]:
+        for k in range(5):
+            out[k] = act_v[m - 1, k]
+        return m - 2
+    if j > m - 2:
+        j = m - 2
+    while j > 0 and act_t[j] > t:
+        j -= 1
+    while act_t[j + 1] < t:
+        j += 1
+    w = (t - act_t[j]) / (act_t[j + 1] - act_t[j])
+    for k in range(5):
+        out[k] = act_v[j, k] + w * (act_v[j + 1, k] - act_v[j, k])
+    return j
+
+
+@njit(cache=True)
+def integrate(y, t0_s, dt_s, n_steps, act_t, act_v, scal, tis, out):
+    """Fixed-step classical RK4 (TH2007 "Solution of the combined differential equations").
+
+    y (22,) is the state at t0_s, advanced in place.  out (n_steps + 1, 22) receives the state at
+    t0_s + k dt_s, k = 0..n_steps.  act_t (M,), act_v (M, 5): activation table, linearly
+    interpolated.  Returns (status, k): status 0, or 1 with k the first step whose state is not
+    finite.
+    """
+    n = y.shape[0]
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    k4 = np.empty(n)
+    tmp = np.empty(n)
+    a = np.empty(5)
+    j = 0
+    for i in range(n):
+        out[0, i] = y[i]
+    for step in range(n_steps):
+        t = t0_s + step * dt_s
+        j = _interp_row(t, act_t, act_v, j, a)
+        rhs(y, a, scal, tis, k1)
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * dt_s * k1[i]
+        j = _interp_row(t + 0.5 * dt_s, act_t, act_v, j, a)
+        rhs(tmp, a, scal, tis, k2)
+        for i in range(n):
+            tmp[i] = y[i] + 0.5 * dt_s * k2[i]
+        rhs(tmp, a, scal, tis, k3)
+        for i in range(n):
+            tmp[i] = y[i] + dt_s * k3[i]
+        j = _interp_row(t + dt_s, act_t, act_v, j, a)
+        rhs(tmp, a, scal, tis, k4)
+        ok = True
+        for i in range(n):
+            y[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            out[step + 1, i] = y[i]
+            if not math.isfinite(y[i]):
+                ok = False
+        if not ok:
+            return STATUS_NONFINITE, step + 1
+    return STATUS_OK, n_steps
+
+
+@njit(cache=True)
+def derive(states, scal, tis, out):
+    """Derived quantities for each row of states (n, 22) into out (n, N_DERIVED).
+
+    Glottal angle = 2 atan(xi02 / (L0 (1 + eps))) (TH2007 Results; model.md 1.6).  The
+    posterior (cartilaginous) glottis is a trapezoid of length ``posterior_length_m`` between
+    the vocal-process half-width xi02 and a posterior half-gap g0 + xi_a (TBCM's PGO [C-A]).
+    It follows translation only: TH2007 (after Selbie et al. 1998) note that the arytenoid does
+    not really rotate about a vertical axis; the "effective rotation" is the projection of a
+    rocking that moves the vocal process, not the posterior wall.
+    """
+    L0 = scal[S_L0]
+    for r in range(states.shape[0]):
+        y = states[r]
+        xi02, psi02, eps, eps_a, deps, dxi02 = kinematics(y, scal)
+        out[r, D_XI02] = xi02
+        out[r, D_PSI02] = psi02
+        out[r, D_EPS] = eps
+        out[r, D_EPS_A] = eps_a
+        out[r, D_EPS_R] = y[I_ER]
+        out[r, D_EPS_T] = y[I_ET]
+        half = xi02 if xi02 > 0.0 else 0.0
+        out[r, D_ANGLE] = 2.0 * math.atan2(half, L0 * (1.0 + eps))
+        post = scal[S_POST_HALF] + y[I_XA]
+        if post < 0.0:
+            post = 0.0
+        out[r, D_POST_GAP] = 2.0 * post
+        out[r, D_PGO_AREA] = scal[S_POST_LEN] * (half + post)
+        for i in range(7):
+            out[r, D_STRESS + i] = y[I_F + i] / tis[i, C_A] + tis[i, C_SREF]
+    return STATUS_OK

@@ -1,0 +1,94 @@
+"""The ``synth`` command line.
+
+Exit status: 0 success; 2 bad input or a diverged simulation (a one-line message on stderr, no
+traceback); 130 interrupted (nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .exceptions import InputError, SynthError
+
+EXIT_OK = 0
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but usage errors exit 2 with one line (argparse's own convention)."""
+
+    def error(self, message):
+        self.exit(EXIT_ERROR, f"{self.prog}: error: {message}\n")
+
+
+def _cmd_posture(args) -> int:
+    from . import posturing
+
+    if args.figure4:
+        posturing.write_figure4(args.output, param_set=args.parameter_set, force=args.force)
+        print(f"wrote {args.output}/figure4.png")
+        return EXIT_OK
+    levels = posturing.parse_levels(args.activate)
+    res = posturing.write_posture(
+        args.output, levels, args.duration, param_set=args.parameter_set, dt_s=args.dt, force=args.force
+    )
+    print(
+        f"wrote {args.output}/posture.npz, posture.png, run.json "
+        f"(final xi02 {res['xi02_final_m'] * 1e3:.2f} mm, strain {res['strain_final']:+.3f})"
+    )
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    import posture
+
+    parser = _Parser(
+        prog="synth",
+        description="EMG-driven articulatory voice synthesis (Titze & Hunter 2007 posture, "
+        "body-cover glottis, wave-reflection tract).",
+        epilog="Exit status: 0 ok; 2 bad input or a diverged run (one-line message); 130 interrupted.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser(
+        "posture",
+        help="posture model alone: step responses (Fig. 5) or the Fig. 4 gallery",
+        description="Step muscle activations on at t = 0 from the cadaveric position and write "
+        "OUT/posture.npz and OUT/posture.png (as TH2007 Fig. 5), or draw TH2007 Fig. 4.",
+    )
+    p.add_argument("--activate", action="append", metavar="MUSCLE=LEVEL",
+                   help="activation 0..1 of CT, TA, LCA, PCA or IA stepped on at t = 0 (repeatable)")
+    p.add_argument("--duration", type=float, default=0.3, metavar="S", help="seconds to simulate (default 0.3)")
+    p.add_argument("--figure4", action="store_true", help="write OUT/figure4.png (TH2007 Fig. 4) instead")
+    p.add_argument("--parameter-set", default=posture.DEFAULT_SET, choices=sorted(posture.PARAMETER_SETS),
+                   help=f"posture constants (default {posture.DEFAULT_SET})")
+    p.add_argument("--dt", type=float, default=posture.DEFAULT_DT_S, metavar="S", help="RK4 step (default 1e-4 s)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
+    p.add_argument("--force", action="store_true", help="replace an existing OUT")
+    p.set_defaults(func=_cmd_posture)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_ERROR
+    try:
+        return args.func(args)
+    except SynthError as exc:
+        print(f"synth: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("synth: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:  # e.g. disk full while writing: report the path, not a traceback
+        print(f"synth: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

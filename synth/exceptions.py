@@ -1,0 +1,73 @@
+"""The one error family of the project.
+
+``InputError`` is raised for bad input (a file, a channel, a configuration key, a value out of
+its range); ``SimulationDiverged`` for a run whose state went non-finite.  The command line turns
+both into a one-line message on stderr and exit status 2.
+
+The physics packages (``posture``, ``glottis``, ``tract``) and ``corpora`` cannot import
+``synth``; they raise their own ``ParameterError``/``SimulationDiverged``, which
+:func:`translated` maps onto this family at the ``synth`` boundary.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+
+import corpora.errors
+import glottis.errors
+import posture.errors
+import tract.errors
+
+
+class SynthError(Exception):
+    """Base class of every error the project raises on purpose."""
+
+
+class InputError(SynthError, ValueError):
+    """Bad input.  The message names the file/field/key, the value and the allowed range."""
+
+
+class SimulationDiverged(SynthError, RuntimeError):
+    """A simulation whose state went non-finite: the message gives the time and the quantity."""
+
+    def __init__(self, message: str, *, t_s: float = float("nan"), quantity: str = ""):
+        super().__init__(message)
+        self.t_s = t_s
+        self.quantity = quantity
+
+
+_PACKAGE_INPUT_ERRORS = (
+    posture.errors.ParameterError,
+    glottis.errors.ParameterError,
+    tract.errors.ParameterError,
+    corpora.errors.ParameterError,
+)
+_PACKAGE_DIVERGED = (
+    posture.errors.SimulationDiverged,
+    glottis.errors.SimulationDiverged,
+    tract.errors.SimulationDiverged,
+    corpora.errors.SimulationDiverged,
+)
+
+
+@contextlib.contextmanager
+def translated():
+    """Re-raise the packages' own errors as members of this family (the cause is kept)."""
+    try:
+        yield
+    except _PACKAGE_INPUT_ERRORS as exc:
+        raise InputError(str(exc)) from exc
+    except _PACKAGE_DIVERGED as exc:
+        raise SimulationDiverged(str(exc), t_s=exc.t_s, quantity=exc.quantity) from exc
+
+
+def translating(func):
+    """Decorator form of :func:`translated`."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        with translated():
+            return func(*args, **kwargs)
+
+    return wrapper

@@ -1,0 +1,91 @@
+"""Posture-only runs: step responses (TH2007 Fig. 5) and the Fig. 4 gallery."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import posture
+
+from .exceptions import InputError, translating
+from .io import atomic_output_folder, write_json
+from .provenance import provenance
+
+#: The cases of TH2007 Fig. 4: the cadaveric position, each muscle at 100 % alone, and a
+#: coordinated adduction (the modal posture of the TBCM examples, model.md 3.4).
+FIGURE4_CASES = (
+    ("cadaveric", {}),
+    ("CT 100%", {"CT": 1.0}),
+    ("TA 100%", {"TA": 1.0}),
+    ("LCA 100%", {"LCA": 1.0}),
+    ("PCA 100%", {"PCA": 1.0}),
+    ("IA 100%", {"IA": 1.0}),
+    ("coordinated adduction", {"LCA": 0.5, "IA": 0.5, "TA": 0.25, "CT": 0.1}),
+)
+SETTLE_S = 0.5
+
+
+def parse_levels(items) -> dict:
+    """``["PCA=1.0", "LCA=0.3"]`` -> {"PCA": 1.0, "LCA": 0.3}, with errors naming the item."""
+    levels = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        name = name.strip().upper()
+        if not sep:
+            raise InputError(f"--activate {item!r}: expected MUSCLE=LEVEL, e.g. PCA=1.0")
+        if name not in posture.MUSCLES:
+            raise InputError(f"--activate {item!r}: unknown muscle {name!r}; muscles are {', '.join(posture.MUSCLES)}")
+        try:
+            level = float(value)
+        except ValueError:
+            raise InputError(f"--activate {item!r}: level {value!r} is not a number") from None
+        if not 0.0 <= level <= 1.0:
+            raise InputError(f"--activate {item!r}: level {level:g} is outside the allowed range [0, 1]")
+        levels[name] = level
+    return levels
+
+
+@translating
+def step_response(levels: dict, duration_s: float, param_set: str = posture.DEFAULT_SET,
+                  dt_s: float = posture.DEFAULT_DT_S) -> posture.PostureTrack:
+    """Activations stepped on at t = 0 from the cadaveric equilibrium."""
+    p = posture.parameter_set(param_set)
+    return posture.simulate(posture.Activation.constant(**levels), duration_s, p, dt_s=dt_s)
+
+
+@translating
+def write_posture(out, levels: dict, duration_s: float, *, param_set: str = posture.DEFAULT_SET,
+                  dt_s: float = posture.DEFAULT_DT_S, force: bool = False) -> dict:
+    """``synth posture``: OUT/posture.npz, OUT/posture.png and OUT/run.json."""
+    from . import display
+
+    config = {"command": "posture", "activate": levels, "duration_s": duration_s,
+              "posture_parameter_set": param_set, "dt_s": dt_s}  # fmt: skip
+    track = step_response(levels, duration_s, param_set, dt_s)
+    with atomic_output_folder(out, force) as tmp:
+        np.savez(tmp / "posture.npz", **track.as_dict())
+        title = ", ".join(f"{m} {a:g}" for m, a in levels.items()) or "no activation"
+        display.plot_posture(track, tmp / "posture.png", title=f"Step on at t = 0: {title}")
+        write_json(tmp / "run.json", provenance(config, seed=None, posture_params=track.params))
+    return {"xi02_final_m": float(track.xi02_m[-1]), "strain_final": float(track.strain[-1])}
+
+
+@translating
+def figure4_states(param_set: str = posture.DEFAULT_SET):
+    """Settled states for each Fig. 4 case: [(title, levels, state, derived)]."""
+    p = posture.parameter_set(param_set)
+    cases = []
+    for title, levels in FIGURE4_CASES:
+        tr = posture.simulate(posture.Activation.constant(**levels), SETTLE_S, p)
+        cases.append((title, levels, tr.state[-1], tr.derived[-1]))
+    return p, cases
+
+
+@translating
+def write_figure4(out, *, param_set: str = posture.DEFAULT_SET, force: bool = False) -> None:
+    from . import display
+
+    p, cases = figure4_states(param_set)
+    with atomic_output_folder(out, force) as tmp:
+        display.plot_figure4(cases, p, tmp / "figure4.png")
+        write_json(tmp / "run.json", provenance({"command": "posture --figure4", "posture_parameter_set": param_set,
+                                                 "settle_s": SETTLE_S}, seed=None, posture_params=p))

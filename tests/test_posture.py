@@ -1,0 +1,229 @@
+"""The Titze & Hunter (2007) posture model against the paper, scipy and a plain-Python twin."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import posture
+from posture import Activation, kernels as K, parameter_set, simulate
+from posture.model import derived_from_states, rhs_function
+from posture.params import SCALAR_FIELDS, TISSUE_COLUMNS, kernel_arrays
+
+from naive import posture_rhs
+
+P = parameter_set()
+
+
+def step(**levels):
+    return simulate(Activation.constant(**levels), 0.4, P)
+
+
+@pytest.fixture(scope="module")
+def steps():
+    return {m: step(**{m: 1.0}) for m in posture.MUSCLES}
+
+
+# ---------------------------------------------------------------------------------------------
+# layout of the kernel arrays
+# ---------------------------------------------------------------------------------------------
+def test_kernel_index_constants_match_parameter_layout():
+    consts = [K.S_X_CAJ, K.S_Y_CAJ, K.S_X02, K.S_L0, K.S_MA, K.S_IA, K.S_KX, K.S_KY, K.S_KT_Q,
+              K.S_KT_QQ, K.S_KT_LIM, K.S_KAPPA, K.S_KAPPA_Q, K.S_KAPPA_QQ, K.S_KAPPA_LIM, K.S_DX,
+              K.S_DY, K.S_DR, K.S_CONTACT_DAMP, K.S_COL_FACTOR, K.S_COL_CUBIC, K.S_COL_SMOOTH,
+              K.S_IR, K.S_MT, K.S_W, K.S_H, K.S_COSPHI, K.S_KR, K.S_KR_T, K.S_KR_Q, K.S_KR_QQ,
+              K.S_KR_LIM, K.S_KTR, K.S_KTR_ROT, K.S_KTR_Q, K.S_KTR_QQ, K.S_KTR_LIM, K.S_CTJ_DR,
+              K.S_CTJ_DT, K.S_ROT_STRAIN, K.S_POST_HALF, K.S_POST_LEN]  # fmt: skip
+    assert consts == list(range(len(SCALAR_FIELDS))) and K.N_SCALARS == len(SCALAR_FIELDS)
+    assert K.N_TISSUE_COLUMNS == len(TISSUE_COLUMNS)
+    assert TISSUE_COLUMNS[K.C_BEXP] == "B" and TISSUE_COLUMNS[K.C_BLEN] == "b"
+    assert TISSUE_COLUMNS[K.C_SREF] == "sigma_ref_Pa" and TISSUE_COLUMNS[K.C_GAMMA] == "gamma_m"
+
+
+# ---------------------------------------------------------------------------------------------
+# the kernel against its plain-Python twin
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("set_name", sorted(posture.PARAMETER_SETS))
+def test_rhs_matches_plain_python_twin(set_name, rng):
+    p = parameter_set(set_name)
+    scal, tis = kernel_arrays(p)
+    d = np.empty(K.N_STATE)
+    scale = np.array([1.0] * 7 + [1e5] * 5 + [0.1, 1.0, 0.05, 1.0, 2e-3, 0.1, 2e-3, 0.1, 0.4, 10.0])
+    for _ in range(200):
+        y = rng.normal(size=K.N_STATE) * scale
+        a = rng.uniform(0, 1, 5)
+        K.rhs(y, a, scal, tis, d)
+        ref = np.array(posture_rhs(p, list(y), list(a)))
+        np.testing.assert_allclose(d, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+
+
+def test_cadaveric_state_is_an_equilibrium():
+    for name in posture.PARAMETER_SETS:
+        p = parameter_set(name)
+        y = posture.cadaveric_state(p)
+        d = np.array(posture_rhs(p, list(y), [0.0] * 5))
+        assert np.all(np.abs(d) < 1e-6 * (1 + np.abs(y).max())), name
+    # the default set references passive stresses: the cadaveric state is the geometric origin
+    tr = simulate(Activation.constant(), 0.2, P)
+    np.testing.assert_allclose(tr.xi02_m, P.x02_rest_m, atol=1e-15)
+    np.testing.assert_allclose(tr.strain, 0.0, atol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------------
+# against the paper (TH2007 Results, Fig. 5)
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.published
+def test_pca_opens_to_95_percent_in_35_to_65_ms(steps):
+    """TH2007: "Response time from cadaveric position to maximum glottal opening with 100% PCA
+    is 50 ms"; read as the time to 95 % of the final excursion (the response overshoots ~1 %)."""
+    tr = steps["PCA"]
+    x = tr.xi02_m
+    excursion = x[-1] - x[0]
+    assert excursion > 2e-3
+    t95 = tr.t_s[np.argmax(x - x[0] >= 0.95 * excursion)]
+    assert 0.035 <= t95 <= 0.065, t95
+
+
+@pytest.mark.published
+def test_lca_closes_the_glottis_in_55_to_95_ms(steps):
+    """TH2007: "Response time from cadaveric position to glottal closure (xi02 = 0) with 100%
+    LCA is 75 ms"."""
+    tr = steps["LCA"]
+    assert tr.xi02_m.min() <= 0.0
+    t_close = tr.t_s[np.argmax(tr.xi02_m <= 0.0)]
+    assert 0.055 <= t_close <= 0.095, t_close
+
+
+@pytest.mark.published
+def test_isolated_actions_as_in_figure_4(steps):
+    x0 = P.x02_rest_m
+    # CT elongates (pulls the arytenoids backwards relative to the thyroid)
+    assert steps["CT"].strain[-1] >= 0.10
+    assert steps["CT"].psi02_m[-1] < -1e-3
+    # LCA and TA adduct; TA shortens
+    assert steps["LCA"].xi02_m[-1] < x0 - 3e-3
+    assert steps["TA"].xi02_m[-1] < x0 - 1e-3
+    assert steps["TA"].strain[-1] < -0.1
+    # PCA abducts
+    assert steps["PCA"].xi02_m[-1] > x0 + 2e-3
+    # IA moves the arytenoid medially and closes the posterior gap
+    ia = steps["IA"]
+    assert ia.xi_a_m[-1] < -2e-3
+    assert ia.posterior_gap_m[0] > 5e-3
+    assert ia.posterior_gap_m[-1] < 0.1e-3
+
+
+@pytest.mark.published
+def test_pca_opening_gives_the_papers_devoicing_angles_for_a_1cm_glottis(steps):
+    """TH2007: 0.5-0.8 cm^2 peak area and 60-80 degrees for a 1.0 cm triangular glottis."""
+    xi = steps["PCA"].xi02_m.max()
+    angle = np.degrees(2 * np.arctan(xi / 0.010))
+    assert 55 <= angle <= 80, angle
+    assert 0.5e-4 <= xi * 0.010 <= 0.8e-4
+
+
+def test_lca_closure_is_held_by_the_vocal_process_collision(steps):
+    x = steps["LCA"].xi02_m
+    assert x.min() > -0.5e-3  # penetration stays small
+
+
+def test_abduction_is_faster_than_adduction(steps):
+    """Kleiner et al. (2022) and TH2007 (50 vs 75 ms): full abduction takes less time than
+    full adduction."""
+    pca, lca = steps["PCA"], steps["LCA"]
+    x = pca.xi02_m
+    t95_open = pca.t_s[np.argmax(x - x[0] >= 0.95 * (x[-1] - x[0]))]
+    t_close = lca.t_s[np.argmax(lca.xi02_m <= 0.0)]
+    assert t95_open < 0.8 * t_close
+
+
+# ---------------------------------------------------------------------------------------------
+# the integrator against scipy's Radau, and its order
+# ---------------------------------------------------------------------------------------------
+T_TABLE = np.arange(0.0, 0.5 + 1e-9, 1e-3)
+
+
+def varying_activation():
+    t = T_TABLE
+    return Activation.from_arrays(
+        t,
+        PCA=0.4 + 0.3 * np.sin(2 * np.pi * 3 * t),
+        LCA=0.2 + 0.1 * np.sin(2 * np.pi * 2 * t),
+        TA=0.3 + 0.1 * np.sin(2 * np.pi * 2.5 * t),
+        CT=0.3 + 0.2 * np.sin(2 * np.pi * 1.5 * t),
+        IA=0.3,
+    )
+
+
+@pytest.fixture(scope="module")
+def radau():
+    act = varying_activation()
+    sol = solve_ivp(rhs_function(P, act), (0.0, 0.5), np.zeros(K.N_STATE), method="Radau",
+                    rtol=1e-10, atol=1e-14, t_eval=T_TABLE, max_step=1e-3)  # fmt: skip
+    assert sol.status == 0
+    return act, sol.y.T
+
+
+def _rk4_on_table(act, dt):
+    st = simulate(act, 0.5, P, dt_s=dt).state
+    return st[:: int(round(1e-3 / dt))]
+
+
+def test_rk4_agrees_with_radau(radau):
+    act, ref = radau
+    got = _rk4_on_table(act, posture.DEFAULT_DT_S)
+    d_ref = derived_from_states(P, ref)
+    d_got = derived_from_states(P, got)
+    for col in (K.D_XI02, K.D_PSI02, K.D_EPS):
+        rel = np.max(np.abs(d_got[:, col] - d_ref[:, col])) / np.max(np.abs(d_ref[:, col] - d_ref[0, col]))
+        assert rel < 1e-5, (col, rel)
+
+
+def test_rk4_is_fourth_order(radau):
+    """Halving the step cuts the error (over the whole state, each variable scaled by its
+    range) by about 2^4 = 16."""
+    act, ref = radau
+    scale = np.ptp(ref, axis=0) + 1e-30
+    errs = [np.max(np.abs(_rk4_on_table(act, dt) - ref) / scale) for dt in (2.5e-4, 1.25e-4)]
+    ratio = errs[0] / errs[1]
+    assert 12.0 <= ratio <= 24.0, (errs, ratio)
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs and divergence
+# ---------------------------------------------------------------------------------------------
+def test_activation_validation_names_the_muscle_and_time():
+    with pytest.raises(posture.ParameterError, match=r"activation PCA=1.5 at t=0.001 s .*\[0, 1\]"):
+        Activation.from_arrays([0.0, 0.001], PCA=[0.2, 1.5])
+    with pytest.raises(posture.ParameterError, match="must increase"):
+        Activation.from_arrays([0.0, 0.0], PCA=[0.2, 0.3])
+    with pytest.raises(posture.ParameterError, match="unknown muscle"):
+        Activation.constant(XYZ=0.3)
+
+
+def test_interpolated_activation_holds_at_the_ends():
+    act = Activation.from_arrays([0.1, 0.2], CT=[0.2, 0.6])
+    np.testing.assert_allclose(act.at([0.0, 0.15, 0.3])[:, posture.MUSCLES.index("CT")], [0.2, 0.4, 0.6])
+
+
+def test_parameter_out_of_range_names_field_and_range():
+    with pytest.raises(posture.ParameterError, match=r"arytenoid_mass_kg=-1 kg is outside"):
+        P.replace(arytenoid_mass_kg=-1)
+
+
+def test_divergence_reports_time_and_quantity():
+    """A step above RK4's stability limit (the CTJ translation, d/M ~ 4000 1/s) blows up."""
+    with pytest.raises(posture.SimulationDiverged, match=r"became non-finite at t=\d") as info:
+        simulate(Activation.constant(PCA=1.0, CT=1.0), 0.5, P, dt_s=1e-3)
+    assert info.value.t_s > 0 and info.value.quantity
+
+
+def test_track_carries_its_rate_and_the_named_signals():
+    tr = simulate(Activation.constant(PCA=0.5), 0.01, P, dt_s=1e-4)
+    assert tr.rate_Hz == pytest.approx(1e4)
+    d = tr.as_dict()
+    for key in ("t_s", "xi02_m", "psi02_m", "strain", "xi_a_m", "psi_a_m", "theta_a_rad",
+                "glottal_angle_deg", "posterior_gap_m", "force_TA_N", "stress_LIG_Pa"):  # fmt: skip
+        assert d[key].shape == tr.t_s.shape
+    np.testing.assert_allclose(np.diff(tr.t_s), 1e-4)
