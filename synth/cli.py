@@ -41,6 +41,17 @@ def _cmd_posture(args) -> int:
     return EXIT_OK
 
 
+def _cmd_run(args) -> int:
+    from . import config, output
+
+    cfg = config.load(args.config) if args.config else config.resolve({})
+    res = output.write_run(args.output, cfg, force=args.force, progress=None if not args.no_progress else False)
+    m = res["model"]
+    print(f"wrote {args.output}/audio.wav, signals.npz, figure.png, run.json "
+          f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -68,6 +79,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
     p.add_argument("--force", action="store_true", help="replace an existing OUT")
     p.set_defaults(func=_cmd_posture)
+
+    r = sub.add_parser(
+        "run",
+        help="synthesize: posture, vocal folds and tract, from a configuration",
+        description="Synthesize from CONFIG.toml (see synth.config) and write OUT/audio.wav, "
+        "OUT/signals.npz, OUT/figure.png (as TH2007 Fig. 7) and OUT/run.json.",
+    )
+    r.add_argument("config", nargs="?", metavar="CONFIG.toml", help="run configuration (TOML)")
+    r.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
+    r.add_argument("--force", action="store_true", help="replace an existing OUT")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_run)
     return parser
 
 

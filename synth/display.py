@@ -116,3 +116,68 @@ def plot_figure4(cases, params, path: str | Path) -> Path:
         ax.set_axis_off()
     fig.suptitle("Top view: thyroid (outline), arytenoids (grey), glottis (black); anterior up")
     return save(fig, path)
+
+
+# ----------------------------------------------------------------------------------------------
+# synthesis (TH2007 Fig. 7, with the EMG of Fig. 6 above it when there is one)
+# ----------------------------------------------------------------------------------------------
+def _envelope(t, y, max_points=20000):
+    """Min/max decimation so that long signals plot fast and keep their peaks."""
+    n = y.shape[0]
+    if n <= max_points:
+        return np.asarray(t), np.asarray(y)
+    k = int(np.ceil(n / (max_points / 2)))
+    m = n // k
+    yy = np.asarray(y[: m * k]).reshape(m, k)
+    tt = np.asarray(t[: m * k]).reshape(m, k)[:, 0]
+    lo, hi = yy.min(axis=1), yy.max(axis=1)
+    return np.repeat(tt, 2), np.stack([lo, hi], axis=1).ravel()
+
+
+def plot_run(signals, model, path, extra=None):
+    """Laid out as TH2007 Fig. 7: left, the area function, contact area ca, glottal area ga,
+    flow ug and its derivative dug; right, Po, Pm, Pe, Pg, Ps.  ``extra`` (EMG front end) adds
+    the EMG envelopes and activations above, as Fig. 6."""
+    n_extra = 0 if extra is None else 2
+    fig = _figure(11.0, 9.0 + 2.6 * n_extra / 2)
+    gs = fig.add_gridspec(5 + n_extra, 2)
+    t = signals["t_s"]
+    if extra is not None:
+        ax = fig.add_subplot(gs[0, :])
+        for name, (te, env) in extra["envelopes"].items():
+            ax.plot(te, env, label=name, color=MUSCLE_COLOURS.get(name, None), lw=0.9)
+        ax.set_ylabel("EMG envelope\n(normalised)")
+        ax.set_title(extra.get("title", "EMG"), fontsize=9)
+        ax.legend(fontsize=7, ncol=6, loc="upper right")
+        ax = fig.add_subplot(gs[1, :], sharex=ax)
+        for m in ("PCA", "CT", "TA", "LCA", "IA"):
+            ax.plot(*_envelope(t, signals[f"activation_{m}"]), label=m, color=MUSCLE_COLOURS[m], lw=0.9)
+        ax.set_ylabel("activation")
+        ax.set_ylim(-0.05, 1.05)
+        ax.legend(fontsize=7, ncol=5, loc="upper right")
+    # area function
+    ax = fig.add_subplot(gs[n_extra, 0])
+    a = model.supra.area_m2 * 1e4
+    x = np.arange(a.size + 1) * model.supra.section_length_m * 100
+    ax.stairs(a, x, fill=True, color="0.6")
+    ax.set_xlabel("distance from glottis (cm)", fontsize=8)
+    ax.set_ylabel("area (cm²)")
+    ax.set_title(f"vocal tract /{model.config.get('vowel', '')}/", fontsize=9)
+    left = [("contact_area_m2", 1e4, "ca (cm²)"), ("glottal_area_m2", 1e4, "ga (cm²)"),
+            ("flow_m3_s", 1e3, "ug (L/s)"), ("dflow_m3_s2", 1.0, "dug (m³/s²)")]  # fmt: skip
+    right = [("p_out_Pa", 1.0, "Po (Pa)"), ("p_mouth_Pa", 1.0, "Pm (Pa)"), ("p_epi_Pa", 1.0, "Pe (Pa)"),
+             ("p_glottis_Pa", 1.0, "Pg (Pa)"), ("p_sub_Pa", 1.0, "Ps (Pa)")]  # fmt: skip
+    axes = []
+    for i, (key, scale, label) in enumerate(left):
+        ax = fig.add_subplot(gs[n_extra + 1 + i, 0], sharex=axes[0] if axes else None)
+        ax.plot(*_envelope(t, np.asarray(signals[key]) * scale), "k", lw=0.5)
+        ax.set_ylabel(label, fontsize=8)
+        axes.append(ax)
+    for i, (key, scale, label) in enumerate(right):
+        ax = fig.add_subplot(gs[n_extra + i, 1], sharex=axes[0])
+        ax.plot(*_envelope(t, np.asarray(signals[key]) * scale), "k", lw=0.5)
+        ax.set_ylabel(label, fontsize=8)
+        axes.append(ax)
+    axes[3].set_xlabel("time (s)")
+    axes[-1].set_xlabel("time (s)")
+    return save(fig, path, dpi=110)

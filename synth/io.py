@@ -48,6 +48,9 @@ def atomic_output_folder(out: str | os.PathLike, force: bool = False):
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=parent))
     except OSError as exc:
         raise InputError(f"output folder {out}: cannot write in {parent} ({exc.strerror})") from None
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; a result folder is an ordinary folder
     try:
         yield tmp
         final = out.resolve()

@@ -1,0 +1,16 @@
+"""Acoustics: a Kelly-Lochbaum wave-reflection vocal tract with a subglottal tract, wall losses,
+lip radiation, the interactive glottal flow of Titze (1984) and aspiration noise.
+
+    >>> import tract
+    >>> f = tract.resonances(tract.load("i"))
+    >>> 250 < f[0] < 350
+    True
+"""
+
+from .area import AreaFunction, available, load, read_csv, uniform
+from .errors import ParameterError, SimulationDiverged
+from .model import Tube, impulse_response, prepare, resonances
+from .params import TractParams
+
+__all__ = ["AreaFunction", "ParameterError", "SimulationDiverged", "TractParams", "Tube", "available",
+           "impulse_response", "load", "prepare", "read_csv", "resonances", "uniform"]

@@ -1,0 +1,277 @@
+"""Numba kernels of the triangular body-cover model.
+
+Geometry (A2022, TBCM_Documentation): each cover mass is a bar along the fold; at rest its
+medial half-gap is xi (1 - z/L), from xi at the vocal process (z = 0) to 0 at the anterior
+commissure (z = L).  A mass displaced by x has half-gap w(z) = x + xi (1 - z/L); where w < 0 the
+fold touches its mirror image.  The glottis is symmetric, so areas count both folds.
+
+State (6): x_u, v_u, x_l, v_l, x_b, v_b: displacements (m) of the upper cover, lower cover and
+body masses from their rest positions, and their velocities (m/s).
+
+Per-sample parameters (12, from :func:`rules`): L, T, zn, m_u, m_l, m_b, k_u, k_l, k_c, k_b,
+xi_u, xi_l.
+
+All functions are pure; none allocates in a per-sample path.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+# --- glottis constants vector (order of params.KERNEL_FIELDS; checked by a test) -------------
+G_L0, G_T0, G_DMUS, G_DLIG, G_DMUC, G_LIGB, G_RHO, G_MUC, G_MUB = 0, 1, 2, 3, 4, 5, 6, 7, 8
+G_ZU, G_ZL, G_ZB, G_ZCOL, G_ETA, G_ETACOL, G_COLR = 9, 10, 11, 12, 13, 14, 15
+G_CONV0, G_CONV1, G_SEP, G_DELTA = 16, 17, 18, 19
+N_G = 20
+
+# --- per-sample body-cover parameters (output of `rules`) -------------------------------------
+R_L, R_T, R_ZN, R_MU, R_ML, R_MB, R_KU, R_KL, R_KC, R_KB, R_XIU, R_XIL = range(12)
+N_RULES = 12
+
+# --- state ----------------------------------------------------------------------------------
+X_U, V_U, X_L, V_L, X_B, V_B = 0, 1, 2, 3, 4, 5
+N_STATE = 6
+
+
+@njit(cache=True)
+def rules(strain, a_ta, xi02_m, sig_muc_Pa, sig_lig_Pa, sig_ta_Pa, gp, out):
+    """Titze & Story (2002) rules: body-cover parameters from posture (writes out (12,)).
+
+    strain: vocal-fold strain (posture eq. 13); a_ta: TA activation; xi02_m: vocal-process
+    half-width; the three layer stresses come from the posture model's Kelvin states (A2022),
+    not from TS2002's static stress formulas.  A layer stress below zero (a transient of the
+    Kelvin model) is taken as 0: a slack layer carries no tension.
+    """
+    eps = strain
+    L = gp[G_L0] * (1.0 + eps)  # TS2002: L = L0 (1 + eps)
+    T = gp[G_T0] / (1.0 + 0.8 * eps)  # (59)
+    zn = (1.0 + a_ta) * T / 3.0  # (58), from the bottom
+    fb = gp[G_LIGB]
+    shrink = 1.0 + 0.2 * eps
+    Db = (a_ta * gp[G_DMUS] + fb * gp[G_DLIG]) / shrink  # (60)
+    Dc = (gp[G_DMUC] + (1.0 - fb) * gp[G_DLIG]) / shrink  # (61)
+    s_muc = sig_muc_Pa if sig_muc_Pa > 0.0 else 0.0
+    s_lig = sig_lig_Pa if sig_lig_Pa > 0.0 else 0.0
+    s_ta = sig_ta_Pa if sig_ta_Pa > 0.0 else 0.0
+    sig_b = (fb * s_lig * gp[G_DLIG] + s_ta * gp[G_DMUS]) / Db
+    sig_c = (s_muc * gp[G_DMUC] + (1.0 - fb) * s_lig * gp[G_DLIG]) / Dc
+    r = zn / T
+    muc = gp[G_MUC]
+    pi2 = math.pi * math.pi
+    out[R_L] = L
+    out[R_T] = T
+    out[R_ZN] = zn
+    out[R_KL] = 2.0 * muc * (L * T / Dc) * r + pi2 * sig_c * (Dc / L) * zn  # (12)
+    out[R_KU] = 2.0 * muc * (L * T / Dc) * (1.0 - r) + pi2 * sig_c * (Dc / L) * T * (1.0 - r)  # (13)
+    out[R_KC] = (0.5 * muc * (L * Dc / T) / (1.0 / 3.0 - r * (1.0 - r)) - 2.0 * muc * (L * T / Dc)) * r * (1.0 - r)
+    out[R_ML] = gp[G_RHO] * L * T * Dc * r
+    out[R_MU] = gp[G_RHO] * L * T * Dc * (1.0 - r)
+    out[R_KB] = 2.0 * gp[G_MUB] * (L * T / Db) + pi2 * sig_b * (Db / L) * T
+    out[R_MB] = gp[G_RHO] * L * T * Db
+    # vocal processes in contact (xi02 <= 0 in the posture model's soft collision) hold the
+    # posterior end of the membranous glottis at the midline; the compression is the cartilage's
+    xi = xi02_m if xi02_m > 0.0 else 0.0
+    out[R_XIU] = xi
+    out[R_XIL] = xi + T * (gp[G_CONV0] - gp[G_CONV1] * a_ta)
+
+
+@njit(cache=True)
+def mass_geometry(x, xi, L):
+    """Open area (both folds), contact fraction, and the integrals of w and w^3 over the
+    contacting length, for a bar whose half-gap runs linearly from x + xi (z = 0) to x (z = L)."""
+    w0 = x + xi
+    w1 = x
+    if w0 >= 0.0 and w1 >= 0.0:
+        return L * (w0 + w1), 0.0, 0.0, 0.0
+    if w0 <= 0.0 and w1 <= 0.0:
+        i1 = 0.5 * L * (w0 + w1)
+        i3 = 0.25 * L * (w0 * w0 * w0 + w0 * w0 * w1 + w0 * w1 * w1 + w1 * w1 * w1)
+        return 0.0, 1.0, i1, i3
+    wp = w0 if w0 > w1 else w1
+    wn = w1 if w0 > w1 else w0
+    frac = -wn / (wp - wn)
+    return L * wp * wp / (wp - wn), frac, 0.5 * frac * L * wn, 0.25 * frac * L * wn * wn * wn
+
+
+@njit(cache=True)
+def slit_viscous_resistance(a1, a2, L, T, mu):
+    """Poiseuille resistance (Pa s/m^3) of a slit of length L whose area runs linearly from a1
+    to a2 over the depth T: 12 mu L^2 integral(dz / a^3) = 12 mu L^2 T (a1 + a2) / (2 a1^2 a2^2)
+    (Lucero et al. 2015 use the uniform-slit form 12 mu L^2 T / a^3)."""
+    return 12.0 * mu * L * L * T * (a1 + a2) / (2.0 * a1 * a1 * a2 * a2)
+
+
+@njit(cache=True)
+def kinetic_split(dp, ad, ke, r_visc, rho):
+    """Split the transglottal drop dp into the kinetic pressure at the separation area ad and a
+    viscous drop: dp = (1 - ke) Pkd + r_visc U with U = ad sqrt(2 Pkd / rho).  Returns
+    (Pkd, dp_visc).  Inviscid (r_visc = 0): Pkd = dp / (1 - ke), Titze (2002)."""
+    beta = r_visc * ad * math.sqrt(2.0 / rho)
+    adp = abs(dp)
+    root = 2.0 * adp / (beta + math.sqrt(beta * beta + 4.0 * (1.0 - ke) * adp))  # sqrt(Pkd)
+    sign = 1.0 if dp >= 0.0 else -1.0
+    return sign * root * root, sign * beta * root
+
+
+@njit(cache=True)
+def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu):
+    """Aerodynamic forces (N) on the lower (f1) and upper (f2) mass surfaces of an open glottis.
+
+    Titze (2002) as coded in LeTalker (model.md 3.3) -- convergent, and divergent with flow
+    separation at zd -- with the kinetic pressure Pkd taken from the flow that the drop actually
+    drives once the viscous slit loss is included (:func:`kinetic_split`), and that viscous drop
+    distributed over the depth as Poiseuille flow in a slit whose area is linear in depth.  For a narrow slit the flow is viscous, the pressure falls
+    linearly from ps to pe and the forces tend to those of the closed glottis; without it (mu = 0)
+    the pressures are Titze's, which jump at closure for any ps and let a glottis with no
+    prephonatory gap oscillate at any lung pressure.
+    """
+    ad = a2 if a2 < sep * a1 else sep * a1
+    q = ad / ae
+    if q > 1.0:
+        q = 1.0
+    ke = 2.0 * q * (1.0 - q)
+    r_visc = slit_viscous_resistance(a1, a2, L, T, mu) if mu > 0.0 else 0.0
+    pkd, dpv = kinetic_split(ps - pe, ad, ke, r_visc, rho)
+    an = (1.0 - zn / T) * a1 + (zn / T) * a2
+    # viscous drop: the fraction accumulated by depth z is (a1^-2 - a(z)^-2) / (a1^-2 - a2^-2)
+    # for an area linear in z; its integrals over the two masses in closed form
+    g_low = zn * zn * a2 * a2 / (T * an * (a1 + a2))
+    g_all = T * a2 / (a1 + a2)
+    v1 = -dpv * L * g_low
+    v2 = -dpv * L * (g_all - g_low)
+    if a1 >= a2:  # convergent
+        return (L * zn * (ps - (a2 * a2 / (an * a1)) * pkd) + v1,
+                L * (T - zn) * (ps - (a2 / an) * pkd) + v2)  # fmt: skip
+    tangent = (x1 - x2) / T  # divergent: the flow separates at zd
+    zd = -0.2 * x1 / tangent if tangent != 0.0 else T
+    if zd < 0.0:
+        zd = 0.0
+    elif zd > T:
+        zd = T
+    if zd <= zn:
+        return L * zn * ps - L * (zn - zd + (ad / a1) * zd) * pkd + v1, L * (T - zn) * (ps - pkd) + v2
+    return (L * zn * (ps - (ad * ad / (an * a1)) * pkd) + v1,
+            L * (T - zn) * ps - L * ((T - zd) + (ad / an) * (zd - zn)) * pkd + v2)  # fmt: skip
+
+
+@njit(cache=True)
+def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, rho, mu):
+    """Aerodynamic forces (N) on the lower (f1) and upper (f2) masses of the triangular glottis.
+
+    Titze (2002) is applied slice by slice along the fold.  The contact regions of the two masses
+    are nested (both start at the anterior commissure), so the length splits into a part where
+    both masses are open (fraction 1 - max(c1, c2); the open-glottis distribution of
+    :func:`titze2002_open`), a part where only the mass with the larger contact fraction is
+    closed (contact line at the nodal point: upper closed -> lower sees ps, upper sees the mean
+    ph = (ps + pe)/2; lower closed -> lower sees ph, upper sees pe), and a part where both are
+    closed (both see ph).  TBCM instead scales the open-glottis forces by the open fraction,
+    which leaves a fully closed glottis with no force to open it.
+    """
+    ph = 0.5 * (ps + pe)
+    cmax = c1 if c1 > c2 else c2
+    cmin = c2 if c1 > c2 else c1
+    phi_open = 1.0 - cmax
+    phi_one = cmax - cmin
+    f1 = L * zn * cmin * ph
+    f2 = L * (T - zn) * cmin * ph
+    if phi_open > 0.0 and a1 > delta and a2 > delta:
+        o1, o2 = titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu)
+        f1 += phi_open * o1
+        f2 += phi_open * o2
+    elif phi_open > 0.0:  # below the closed-area threshold: treat as closed
+        f1 += L * zn * phi_open * ph
+        f2 += L * (T - zn) * phi_open * ph
+    if phi_one > 0.0:
+        if c2 > c1:  # upper closed, lower open
+            f1 += L * zn * phi_one * ps
+            f2 += L * (T - zn) * phi_one * ph
+        else:  # lower closed, upper open
+            f1 += L * zn * phi_one * ph
+            f2 += L * (T - zn) * phi_one * pe
+    return f1, f2
+
+
+@njit(cache=True)
+def observe(y, rp, ps, pe, ae, gp, rho, mu):
+    """(upper open area, lower open area, contact area, mean intraglottal pressure) at state y."""
+    L = rp[R_L]
+    T = rp[R_T]
+    zn = rp[R_ZN]
+    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
+    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
+    x1 = y[X_L] + 0.5 * rp[R_XIL]
+    x2 = y[X_U] + 0.5 * rp[R_XIU]
+    f1, f2 = titze2002_forces(ps, pe, al, au, x1, x2, cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA], rho, mu)
+    contact = L * ((T - zn) * cu + zn * cl)
+    return au, al, contact, (f1 + f2) / (L * T)
+
+
+@njit(cache=True)
+def derivatives(y, rp, ps, pe, ae, gp, rho, mu, dy):
+    """dy/dt of the three-mass body-cover model (ST1995 eqs. 1-3; A2022 triangular glottis)."""
+    L = rp[R_L]
+    T = rp[R_T]
+    zn = rp[R_ZN]
+    xu, vu, xl, vl, xb, vb = y[X_U], y[V_U], y[X_L], y[V_L], y[X_B], y[V_B]
+    mu, ml, mb = rp[R_MU], rp[R_ML], rp[R_MB]
+    ku, kl, kc, kb = rp[R_KU], rp[R_KL], rp[R_KC], rp[R_KB]
+    eta = gp[G_ETA]
+    eta_c = gp[G_ETACOL]
+
+    # ---- geometry and contact -------------------------------------------------------------
+    au, cu, i1u, i3u = mass_geometry(xu, rp[R_XIU], L)
+    al, cl, i1l, i3l = mass_geometry(xl, rp[R_XIL], L)
+
+    # ---- aerodynamic forces (T2002, slice by slice along the triangular glottis) ------------
+    fe_l, fe_u = titze2002_forces(
+        ps, pe, al, au, xl + 0.5 * rp[R_XIL], xu + 0.5 * rp[R_XIU], cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA],
+        rho, mu,
+    )
+
+    # ---- collision: -h/L * integral of (w + eta_col w^3) over the contacting length ----------
+    fcol_u = -gp[G_COLR] * ku / L * (i1u + eta_c * i3u)
+    fcol_l = -gp[G_COLR] * kl / L * (i1l + eta_c * i3l)
+
+    # ---- springs (ST1995, cubic) and dampers (zeta raised in contact) -----------------------
+    du = xu - xb
+    dl = xl - xb
+    fku = -ku * (du + eta * du * du * du)
+    fkl = -kl * (dl + eta * dl * dl * dl)
+    fkb = -kb * (xb + eta * xb * xb * xb)
+    fdu = -2.0 * (gp[G_ZU] + gp[G_ZCOL] * cu) * math.sqrt(mu * ku) * (vu - vb)
+    fdl = -2.0 * (gp[G_ZL] + gp[G_ZCOL] * cl) * math.sqrt(ml * kl) * (vl - vb)
+    fdb = -2.0 * gp[G_ZB] * math.sqrt(mb * kb) * vb
+    fkc = -kc * (xl - xu)
+
+    dy[X_U] = vu
+    dy[V_U] = (fku + fdu - fkc + fe_u + fcol_u) / mu
+    dy[X_L] = vl
+    dy[V_L] = (fkl + fdl + fkc + fe_l + fcol_l) / ml
+    dy[X_B] = vb
+    dy[V_B] = (fkb + fdb - (fku + fdu + fkl + fdl)) / mb
+
+
+@njit(cache=True)
+def step(y, rp, ps, pe, ae, gp, rho, mu, dt_s, k1, k2, k3, k4, tmp):
+    """One classical RK4 step of the masses (pressures held over the step, as LeTalker does).
+
+    k1..k4, tmp: work arrays of shape (6,).  Returns 0, or 1 if the new state is not finite.
+    """
+    derivatives(y, rp, ps, pe, ae, gp, rho, mu, k1)
+    for i in range(N_STATE):
+        tmp[i] = y[i] + 0.5 * dt_s * k1[i]
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k2)
+    for i in range(N_STATE):
+        tmp[i] = y[i] + 0.5 * dt_s * k2[i]
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k3)
+    for i in range(N_STATE):
+        tmp[i] = y[i] + dt_s * k3[i]
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k4)
+    status = 0
+    for i in range(N_STATE):
+        y[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        if not math.isfinite(y[i]):
+            status = 1
+    return status

@@ -1,0 +1,80 @@
+"""Static parameters of the triangular body-cover vocal-fold model (SI units).
+
+Sources (see ``../shared/reference/model.md`` section 3):
+
+* ``ST1995``  Story & Titze (1995) JASA 97:1249, the three-mass body-cover model.
+* ``TS2002``  Titze & Story (2002) JASA 112:1064, rules from muscle activation to mass, stiffness
+  and geometry; constants as in B. Story's LeTalker code [C-S].
+* ``T2002``   Titze (2002) JASA 111:367, the driving pressures for every contact case [C-S].
+* ``A2022``   Alzamendi et al. (2022) JASA 151:17, the triangular glottis (TBCM) [C-A].
+* ``TH2007``  Titze & Hunter (2007): the |hi-hi-hi| simulation used a 1.0 cm triangular glottis.
+
+Choices where sources disagree (each tested for its consequence in ``tests/test_glottis.py``):
+
+* Rest length 1.0 cm: TH2007's own glottis, not LeTalker's 1.6 cm male fold.  With it the paper's
+  60-80 degree devoicing angles follow from the posture model's 5-8 mm vocal-process opening.
+* Shear moduli 0.5 kPa (cover) and 1.0 kPa (body), the TBCM ``MuscleActivation`` pair; Story's
+  LeTalker uses 0.5/0.5, the posture-coupled TBCM 0.3/0.6, and the printed values were not
+  available to us.
+* Near-rectangular prephonatory profile (xi01 = xi02), as LeTalker and TBCM use, rather than
+  TS2002's convergence rule; the rule is available (``convergence_per_thickness``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._fields import describe, param, validate
+
+
+@dataclass(frozen=True)
+class BodyCoverParams:
+    """Constants of the triangular body-cover model and its Titze & Story (2002) rules."""
+
+    rest_length_m: float = param(1.6e-2, "m", 2e-3, 3e-2, "TS2002 male L0 1.6 cm [C-S]; TH2007 used 1.0 cm for |hi-hi-hi|")
+    rest_thickness_m: float = param(0.3e-2, "m", 5e-4, 1e-2, "TS2002 male T0 [C-S]")
+    depth_muscle_m: float = param(0.4e-2, "m", 1e-4, 2e-2, "TS2002 male Dmus [C-S]")
+    depth_ligament_m: float = param(0.2e-2, "m", 1e-4, 2e-2, "TS2002 male Dlig [C-S]")
+    depth_mucosa_m: float = param(0.2e-2, "m", 1e-4, 2e-2, "TS2002 male Dmuc [C-S]")
+    ligament_body_fraction: float = param(0.5, "1", 0.0, 1.0, "TS2002 eqs. 60-61 (half the ligament in the body)")
+    density_kg_m3: float = param(1040.0, "kg/m^3", 500.0, 2000.0, "TS2002 [C-S]")
+    shear_cover_Pa: float = param(500.0, "Pa", 1.0, 1e5, "TBCM MuscleActivation [C-A]; LeTalker 500 [C-S]")
+    shear_body_Pa: float = param(1000.0, "Pa", 1.0, 1e5, "TBCM MuscleActivation [C-A]; LeTalker 500 [C-S]")
+    zeta_upper: float = param(
+        0.4, "1", 0.0, 5.0,
+        "0.6 in Ishizaka & Flanagan (1972), ST1995 and LeTalker, for inviscid flow; 0.4 here because the viscous slit loss now carries part of the dissipation (see module docstring)",
+    )
+    zeta_lower: float = param(0.1, "1", 0.0, 5.0, "ST1995 damping ratio of the lower cover mass")
+    zeta_body: float = param(0.1, "1", 0.0, 5.0, "ST1995 damping ratio of the body")
+    zeta_collision: float = param(1.0, "1", 0.0, 10.0, "ST1995: damping ratio added in contact (times contact fraction, A2022)")
+    eta_m2: float = param(1e6, "1/m^2", 0.0, 1e9, "ST1995 spring nonlinearity 100 cm^-2")
+    eta_collision_m2: float = param(5e6, "1/m^2", 0.0, 1e10, "ST1995 collision nonlinearity 500 cm^-2")
+    collision_ratio: float = param(3.0, "1", 0.0, 100.0, "ST1995 collision stiffness h = 3 k")
+    convergence_per_thickness: float = param(
+        0.0, "1", -0.5, 0.5, "xi01 - xi02 = T (c0 - c1 a_TA); 0 = rectangular (LeTalker, TBCM); TS2002 rule c0 = 0.05"
+    )
+    convergence_ta_per_thickness: float = param(0.0, "1", -1.0, 1.0, "TS2002 rule c1 = 0.15 (0 here)")
+    separation_ratio: float = param(1.2, "1", 1.0, 3.0, "T2002 flow separation area ratio [C-S]")
+    closed_area_m2: float = param(1e-11, "m^2", 0.0, 1e-8, "T2002 'closed' threshold delta (1e-7 cm^2) [C-S]")
+
+    def __post_init__(self):
+        validate(self, "glottis")
+
+    def replace(self, **changes) -> "BodyCoverParams":
+        return dataclasses.replace(self, **changes)
+
+    def describe(self) -> list[dict]:
+        return describe(self)
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def kernel_args(self) -> np.ndarray:
+        """The flat float64 vector the kernels read (order: :data:`KERNEL_FIELDS`)."""
+        return np.array([float(getattr(self, n)) for n in KERNEL_FIELDS], dtype=np.float64)
+
+
+KERNEL_FIELDS = tuple(f.name for f in dataclasses.fields(BodyCoverParams))

@@ -1,0 +1,36 @@
+"""Keep numba's on-disk cache honest for kernels that call kernels in other files.
+
+numba checks a cached function against the modification stamp of *its own* source file only, so
+``synth.kernels.run_block`` would keep running stale machine code after an edit (or an upgrade)
+of ``glottis/kernels.py`` or ``tract/kernels.py``.  :func:`guard` records a hash of those
+dependency sources beside the cache and empties the cache index when the hash changes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+
+def _fingerprint(paths) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(Path(p).read_bytes())
+    return h.hexdigest()
+
+
+def guard(dispatcher, dependency_files) -> None:
+    cache = getattr(dispatcher, "_cache", None)
+    path = getattr(cache, "_cache_path", None)
+    if not path:
+        return
+    stamp = Path(path) / f"{dispatcher.py_func.__module__}.{dispatcher.py_func.__name__}.deps"
+    digest = _fingerprint(dependency_files)
+    try:
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        cache.flush()
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only cache location: numba then recompiles or uses what it has
+        pass

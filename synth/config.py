@@ -1,0 +1,216 @@
+"""Run configuration: parsing and validation of the TOML file of ``synth run``.
+
+Every unknown key, wrong type or out-of-range value is an :class:`InputError` that names the key
+(with its section) and, for a file, the file.  The resolved configuration (every default filled
+in) is what ``run.json`` records, so a run can be repeated exactly.
+
+::
+
+    duration_s = 0.5                 # (0, 3600] s
+    sample_rate_Hz = 44100           # [8000, 192000]
+    seed = 1                         # aspiration-noise generator
+    vowel = "i"                      # area-function preset (tract.available())
+
+    [lungs]
+    pressure_Pa = 800                # constant, or breakpoints [[t_s, Pa], ...]
+    onset_s = 0.01                   # raised-cosine onset of the lung pressure (0 = none)
+
+    [activation]                     # 0..1 each, constant or [[t_s, level], ...]
+    CT = 0.1
+    TA = 0.25
+    LCA = 0.5
+    PCA = 0.0
+    IA = 0.5
+
+    [posture]                        # optional
+    parameter_set = "titze_hunter_2007"
+    dt_s = 1e-4
+    start = "cadaveric"              # or "settled": start at equilibrium under the t = 0 activation
+
+    [glottis]                        # optional: any glottis.BodyCoverParams field
+    [tract]                          # optional: any tract.TractParams field, plus subglottal = "..."
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import glottis
+import posture
+import tract
+import tract.area
+
+from .exceptions import InputError
+
+MUSCLES = posture.MUSCLES
+TOP_KEYS = {"duration_s", "sample_rate_Hz", "seed", "vowel", "lungs", "activation", "posture", "glottis", "tract",
+            "emg"}  # fmt: skip
+MAX_DURATION_S = 3600.0
+
+DEFAULTS = {
+    "duration_s": 0.5,
+    "sample_rate_Hz": 44100,
+    "seed": 1,
+    "vowel": "i",
+    "lungs": {"pressure_Pa": 800.0, "onset_s": 0.01},
+    "activation": {"CT": 0.1, "TA": 0.25, "LCA": 0.5, "PCA": 0.0, "IA": 0.5},
+    "posture": {"parameter_set": posture.DEFAULT_SET, "dt_s": posture.DEFAULT_DT_S, "start": "cadaveric"},
+    "glottis": {},
+    "tract": {"subglottal": tract.area.DEFAULT_SUBGLOTTAL},
+}
+
+
+def _where(origin, key):
+    return f"{origin}: {key}" if origin else key
+
+
+def _number(value, key, origin, lo, hi, unit="", integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(f"{_where(origin, key)} = {value!r}: expected a number{' (' + unit + ')' if unit else ''}")
+    if integer and not float(value).is_integer():
+        raise InputError(f"{_where(origin, key)} = {value!r}: expected a whole number")
+    x = float(value)
+    if not math.isfinite(x) or not lo <= x <= hi:
+        raise InputError(f"{_where(origin, key)} = {value!r} {unit} is outside the allowed range [{lo:g}, {hi:g}] {unit}".replace("  ", " "))
+    return int(x) if integer else x
+
+
+def _schedule(value, key, origin, lo, hi, unit):
+    """A constant, or breakpoints [[t_s, value], ...] with increasing times."""
+    if isinstance(value, list):
+        if not value:
+            raise InputError(f"{_where(origin, key)}: empty breakpoint list; give a number or [[t_s, value], ...]")
+        pts = []
+        for i, row in enumerate(value):
+            if not (isinstance(row, list) and len(row) == 2):
+                raise InputError(f"{_where(origin, key)}[{i}] = {row!r}: expected [t_s, value]")
+            t = _number(row[0], f"{key}[{i}] time", origin, 0.0, MAX_DURATION_S, "s")
+            v = _number(row[1], f"{key}[{i}] value", origin, lo, hi, unit)
+            if pts and t <= pts[-1][0]:
+                raise InputError(f"{_where(origin, key)}[{i}]: time {t:g} s does not increase (previous {pts[-1][0]:g} s)")
+            pts.append([t, v])
+        return pts
+    return _number(value, key, origin, lo, hi, unit)
+
+
+def _dataclass_overrides(section: dict, cls, name: str, origin, extra=()):
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = {}
+    for k, v in section.items():
+        if k in extra:
+            continue
+        if k not in fields:
+            raise InputError(f"{_where(origin, name + '.' + k)}: unknown key; allowed: {', '.join(sorted(list(fields) + list(extra)))}")
+        f = fields[k]
+        if "range" in f.metadata:
+            lo, hi = f.metadata["range"]
+            out[k] = _number(v, f"{name}.{k}", origin, lo, hi, f.metadata["unit"])
+        elif f.type in (bool, "bool"):
+            if not isinstance(v, bool):
+                raise InputError(f"{_where(origin, name + '.' + k)} = {v!r}: expected true or false")
+            out[k] = v
+        else:
+            out[k] = v
+    return out
+
+
+def resolve(raw: dict, origin: str = "") -> dict:
+    """Validate a configuration mapping and fill in every default."""
+    if not isinstance(raw, dict):
+        raise InputError(f"{origin or 'configuration'}: expected a table of keys")
+    unknown = set(raw) - TOP_KEYS
+    if unknown:
+        raise InputError(f"{_where(origin, sorted(unknown)[0])}: unknown key; allowed: {', '.join(sorted(TOP_KEYS))}")
+    cfg = copy.deepcopy(DEFAULTS)
+    cfg["duration_s"] = _number(raw.get("duration_s", cfg["duration_s"]), "duration_s", origin, 1e-3, MAX_DURATION_S, "s")
+    cfg["sample_rate_Hz"] = _number(raw.get("sample_rate_Hz", cfg["sample_rate_Hz"]), "sample_rate_Hz", origin,
+                                    8000, 192000, "Hz", integer=True)  # fmt: skip
+    cfg["seed"] = _number(raw.get("seed", cfg["seed"]), "seed", origin, 0, 2**63 - 1, integer=True)
+    vowel = raw.get("vowel", cfg["vowel"])
+    if not isinstance(vowel, str):
+        raise InputError(f"{_where(origin, 'vowel')} = {vowel!r}: expected a preset name")
+    try:
+        tract.load(vowel)
+    except tract.ParameterError as exc:
+        raise InputError(f"{_where(origin, 'vowel')}: {exc}") from None
+    cfg["vowel"] = vowel
+
+    for sec in ("lungs", "activation", "posture", "glottis", "tract", "emg"):
+        if sec in raw and not isinstance(raw[sec], dict):
+            raise InputError(f"{_where(origin, sec)}: expected a table [{sec}]")
+
+    lungs = raw.get("lungs", {})
+    for k in lungs:
+        if k not in ("pressure_Pa", "onset_s", "channel"):
+            raise InputError(f"{_where(origin, 'lungs.' + k)}: unknown key; allowed: channel, onset_s, pressure_Pa")
+    if "pressure_Pa" in lungs:
+        cfg["lungs"]["pressure_Pa"] = _schedule(lungs["pressure_Pa"], "lungs.pressure_Pa", origin, 0.0, 20000.0, "Pa")
+    if "onset_s" in lungs:
+        cfg["lungs"]["onset_s"] = _number(lungs["onset_s"], "lungs.onset_s", origin, 0.0, 1.0, "s")
+    if "channel" in lungs:
+        if not isinstance(lungs["channel"], str):
+            raise InputError(f"{_where(origin, 'lungs.channel')} = {lungs['channel']!r}: expected a channel name")
+        cfg["lungs"]["channel"] = lungs["channel"]
+
+    act = raw.get("activation", {})
+    for k, v in act.items():
+        name = k.upper()
+        if name not in MUSCLES:
+            raise InputError(f"{_where(origin, 'activation.' + k)}: unknown muscle; muscles are {', '.join(MUSCLES)}")
+        cfg["activation"][name] = _schedule(v, f"activation.{name}", origin, 0.0, 1.0, "")
+
+    pos = raw.get("posture", {})
+    for k, v in pos.items():
+        if k == "parameter_set":
+            if v not in posture.PARAMETER_SETS:
+                raise InputError(f"{_where(origin, 'posture.parameter_set')} = {v!r}: choose one of {', '.join(sorted(posture.PARAMETER_SETS))}")
+            cfg["posture"][k] = v
+        elif k == "dt_s":
+            cfg["posture"][k] = _number(v, "posture.dt_s", origin, 1e-6, 4e-4, "s")
+        elif k == "start":
+            if v not in ("cadaveric", "settled"):
+                raise InputError(f"{_where(origin, 'posture.start')} = {v!r}: choose cadaveric or settled")
+            cfg["posture"][k] = v
+        else:
+            raise InputError(f"{_where(origin, 'posture.' + k)}: unknown key; allowed: dt_s, parameter_set, start")
+
+    cfg["glottis"] = _dataclass_overrides(raw.get("glottis", {}), glottis.BodyCoverParams, "glottis", origin)
+    tr = raw.get("tract", {})
+    t_over = _dataclass_overrides(tr, tract.TractParams, "tract", origin, extra=("subglottal",))
+    if "subglottal" in tr:
+        try:
+            tract.load(tr["subglottal"])
+        except (tract.ParameterError, TypeError):
+            raise InputError(f"{_where(origin, 'tract.subglottal')} = {tr['subglottal']!r}: unknown preset") from None
+        t_over["subglottal"] = tr["subglottal"]
+    cfg["tract"].update(t_over)
+    if "emg" in raw:
+        cfg["emg"] = raw["emg"]  # validated by the EMG front end
+    try:
+        glottis.BodyCoverParams(**cfg["glottis"])
+        tract.TractParams(**{k: v for k, v in cfg["tract"].items() if k != "subglottal"})
+    except (glottis.ParameterError, tract.ParameterError) as exc:
+        raise InputError(f"{origin + ': ' if origin else ''}{exc}") from None
+    return cfg
+
+
+def load(path: str | Path) -> dict:
+    """Read and resolve a TOML configuration file."""
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such configuration file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    return resolve(raw, origin=str(path))

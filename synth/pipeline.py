@@ -1,0 +1,307 @@
+"""The synthesis pipeline: posture (control rate) -> audio-rate glottis and tract -> signals.
+
+The run is processed in blocks of about a second: the posture model is integrated over the block
+(from the state the last block ended in), its track becomes the control-rate drive of the
+coupled numba kernel (:mod:`synth.kernels`), and the block's signals go to a *sink* (memory for
+the Python API, memory-mapped files for ``synth run``), so memory stays bounded however long the
+run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal as sps
+
+import glottis
+import glottis.kernels as GK
+import posture
+import tract
+import tract.kernels as TK
+
+from . import kernels as SK
+from .exceptions import InputError, SimulationDiverged, translating
+from .progress import Progress
+
+#: Keys of signals.npz, in order.
+SIGNAL_KEYS = (
+    "t_s", "contact_area_m2", "glottal_area_m2", "flow_m3_s", "dflow_m3_s2", "p_out_Pa", "p_mouth_Pa",
+    "p_epi_Pa", "p_glottis_Pa", "p_sub_Pa", "xi02_m", "psi02_m", "strain", "glottal_angle_deg",
+    "activation_CT", "activation_TA", "activation_LCA", "activation_PCA", "activation_IA",
+)  # fmt: skip
+_KERNEL_COLUMNS = {
+    "contact_area_m2": SK.O_CONTACT, "glottal_area_m2": SK.O_AREA, "flow_m3_s": SK.O_FLOW,
+    "dflow_m3_s2": SK.O_DFLOW, "p_out_Pa": SK.O_POUT, "p_mouth_Pa": SK.O_PMOUTH, "p_epi_Pa": SK.O_PEPI,
+    "p_glottis_Pa": SK.O_PGLOT, "p_sub_Pa": SK.O_PSUB,
+}  # fmt: skip
+_DIVERGED_QUANTITY = {
+    SK.STATUS_GLOTTIS: "vocal-fold mass displacement",
+    SK.STATUS_FLOW: "glottal flow",
+    SK.STATUS_TRACT: "radiated pressure",
+}
+BLOCK_S = 1.0
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything a run needs, resolved from a configuration."""
+
+    sr_Hz: int
+    duration_s: float
+    seed: int
+    posture_params: posture.PostureParams
+    posture_dt_s: float
+    posture_start: str
+    glottis_params: glottis.BodyCoverParams
+    tract_params: tract.TractParams
+    supra: tract.Tube
+    sub: tract.Tube
+    activation: posture.Activation
+    lung_breakpoints: tuple  # ((t_s, Pa), ...) or ((0, Pa),)
+    lung_onset_s: float
+    config: dict = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration_s * self.sr_Hz))
+
+    def lung_pressure_Pa(self, t_s) -> np.ndarray:
+        t = np.asarray(t_s, dtype=np.float64)
+        bp = np.asarray(self.lung_breakpoints, dtype=np.float64)
+        p = np.interp(t, bp[:, 0], bp[:, 1]) if bp.shape[0] > 1 else np.full_like(t, bp[0, 1])
+        if self.lung_onset_s > 0:
+            ramp = 0.5 * (1.0 - np.cos(np.pi * np.clip(t / self.lung_onset_s, 0.0, 1.0)))
+            p = p * ramp
+        return p
+
+
+def _breakpoints(value):
+    if isinstance(value, list):
+        return tuple((float(t), float(v)) for t, v in value)
+    return ((0.0, float(value)),)
+
+
+def activation_from_config(act_cfg: dict, duration_s: float) -> posture.Activation:
+    """Constant levels or breakpoints per muscle -> one posture.Activation table."""
+    times = {0.0}
+    for v in act_cfg.values():
+        if isinstance(v, list):
+            times |= {float(t) for t, _ in v}
+    t = np.array(sorted(times))
+    cols = {}
+    for m in posture.MUSCLES:
+        bp = np.asarray(_breakpoints(act_cfg.get(m, 0.0)), dtype=np.float64)
+        cols[m] = np.interp(t, bp[:, 0], bp[:, 1]) if bp.shape[0] > 1 else bp[0, 1]
+    return posture.Activation.from_arrays(t, **cols)
+
+
+@translating
+def build_model(cfg: dict, activation: posture.Activation | None = None) -> Model:
+    """Resolve a (validated) configuration into a Model.  ``activation`` overrides the config's
+    [activation] (the EMG front end passes its activations here)."""
+    tp_kwargs = {k: v for k, v in cfg["tract"].items() if k != "subglottal"}
+    tp = tract.TractParams(**tp_kwargs)
+    sr = int(cfg["sample_rate_Hz"])
+    supra = tract.prepare(tract.load(cfg["vowel"]), sr, tp, tp.supraglottal_loss)
+    sub = tract.prepare(tract.load(cfg["tract"]["subglottal"]), sr, tp, tp.subglottal_loss)
+    act = activation if activation is not None else activation_from_config(cfg["activation"], cfg["duration_s"])
+    return Model(
+        sr_Hz=sr,
+        duration_s=float(cfg["duration_s"]),
+        seed=int(cfg["seed"]),
+        posture_params=posture.parameter_set(cfg["posture"]["parameter_set"]),
+        posture_dt_s=float(cfg["posture"]["dt_s"]),
+        posture_start=cfg["posture"]["start"],
+        glottis_params=glottis.BodyCoverParams(**cfg["glottis"]),
+        tract_params=tp,
+        supra=supra,
+        sub=sub,
+        activation=act,
+        lung_breakpoints=_breakpoints(cfg["lungs"]["pressure_Pa"]),
+        lung_onset_s=float(cfg["lungs"]["onset_s"]),
+        config=cfg,
+    )
+
+
+class NoiseSource:
+    """Seeded, band-limited Gaussian noise of unit RMS, drawn in blocks (the same stream
+    whatever the block sizes).  Butterworth band-pass of order 2 over the aspiration band."""
+
+    def __init__(self, seed: int, sr_Hz: float, band_Hz):
+        self.rng = np.random.default_rng(seed)
+        lo, hi = band_Hz
+        hi = min(hi, 0.45 * sr_Hz)
+        self.sos = sps.butter(2, [lo, hi], btype="bandpass", fs=sr_Hz, output="sos")
+        self.zi = np.zeros((self.sos.shape[0], 2))
+        imp = np.zeros(int(sr_Hz))
+        imp[0] = 1.0
+        self.gain = 1.0 / math.sqrt(np.sum(sps.sosfilt(self.sos, imp) ** 2))
+
+    def draw(self, n: int) -> np.ndarray:
+        white = self.rng.standard_normal(n)
+        y, self.zi = sps.sosfilt(self.sos, white, zi=self.zi)
+        return np.ascontiguousarray(y * self.gain)
+
+
+class MemorySink:
+    """Collects every signal in memory (the Python API)."""
+
+    def __init__(self, n: int):
+        self.arrays = {k: np.empty(n) for k in SIGNAL_KEYS}
+
+    def write(self, i0: int, block: dict) -> None:
+        n = block["t_s"].size
+        for k in SIGNAL_KEYS:
+            self.arrays[k][i0:i0 + n] = block[k]
+
+
+def _posture_initial_state(model: Model) -> np.ndarray:
+    y = posture.cadaveric_state(model.posture_params)
+    if model.posture_start == "settled":
+        a0 = posture.Activation(np.zeros(1), model.activation.values[:1])
+        y = posture.simulate(a0, 1.0, model.posture_params, dt_s=model.posture_dt_s, initial_state=y).final_state
+    return y
+
+
+def _drive(track: posture.PostureTrack, model: Model) -> np.ndarray:
+    d = np.empty((track.t_s.size, SK.N_DRIVE))
+    d[:, SK.DR_XI02] = track.xi02_m
+    d[:, SK.DR_STRAIN] = track.strain
+    d[:, SK.DR_ATA] = track.activation[:, posture.MUSCLES.index("TA")]
+    d[:, SK.DR_SMUC] = track.stress_Pa("MUC")
+    d[:, SK.DR_SLIG] = track.stress_Pa("LIG")
+    d[:, SK.DR_STA] = track.stress_Pa("TA")
+    d[:, SK.DR_APGO] = track.posterior_area_m2
+    d[:, SK.DR_PLUNG] = model.lung_pressure_Pa(track.t_s)
+    return d
+
+
+@translating
+def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BLOCK_S) -> dict:
+    """Synthesize the whole run into ``sink``; returns a summary (the posture track decimated to
+    1 kHz and timing).  Raises SimulationDiverged with the time and quantity on a blow-up."""
+    import time
+
+    sr = model.sr_Hz
+    n_total = model.n_samples
+    if n_total < 2:
+        raise InputError(f"duration_s={model.duration_s} s gives fewer than 2 samples at {sr} Hz")
+    tp = model.tract_params
+    gp = model.glottis_params.kernel_args()
+    dtp = model.posture_dt_s
+    steps_per_block = max(1, int(round(block_s / dtp)))
+    block_T = steps_per_block * dtp
+
+    # carried state
+    gstate = np.zeros(GK.N_STATE)
+    rp = np.zeros(GK.N_RULES)
+    sup_out = np.zeros(model.supra.area_m2.size)
+    sup_in = np.zeros_like(sup_out)
+    sub_out = np.zeros(model.sub.area_m2.size)
+    sub_in = np.zeros_like(sub_out)
+    rad_state = np.zeros(2)
+    mem = np.zeros(SK.N_MEM)
+    work = np.zeros((5, GK.N_STATE))
+    lip_mode = TK.LIPS_RADIATION if tp.lip_radiation else TK.LIPS_OPEN
+    lip = np.array(TK.lip_radiation_coefficients(model.supra.area_m2[-1], float(sr), tp.sound_speed_m_s))
+    const = np.zeros(SK.N_CONST)
+    const[SK.C_RHO] = tp.air_density_kg_m3
+    const[SK.C_C] = tp.sound_speed_m_s
+    const[SK.C_MU] = tp.air_viscosity_Pa_s
+    const[SK.C_RLUNG] = tp.lung_reflection
+    const[SK.C_REC] = tp.aspiration_reynolds_critical
+    const[SK.C_NGAIN] = tp.aspiration_gain_m3_s
+    const[SK.C_MIC] = tp.mic_distance_m
+    const[SK.C_SR] = float(sr)
+    const[SK.C_VISC] = 1.0 if tp.viscous_flow else 0.0
+    noise = NoiseSource(model.seed, sr, tp.aspiration_band_Hz)
+    y = _posture_initial_state(model)
+    Lg0 = model.glottis_params.rest_length_m
+
+    decim = max(1, int(round(1e-3 / dtp)))
+    post_t, post_rows = [], []
+    timing = {"posture_s": 0.0, "audio_s": 0.0, "io_s": 0.0}
+    k = 0
+    i0 = 0
+    with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
+        while i0 < n_total:
+            t0 = k * block_T
+            t1 = (k + 1) * block_T
+            i1 = min(n_total, int(math.ceil(t1 * sr - 1e-9)))
+            n_steps = steps_per_block
+            if i1 >= n_total:  # last block: just long enough to cover the last sample
+                n_steps = max(1, int(math.ceil(((n_total - 1) / sr - t0) / dtp - 1e-9)) + 1)
+            c0 = time.perf_counter()
+            track = posture.simulate(model.activation, n_steps * dtp, model.posture_params, dt_s=dtp,
+                                     initial_state=y, t0_s=t0)  # fmt: skip
+            y = track.final_state
+            drive = np.ascontiguousarray(_drive(track, model))
+            c1 = time.perf_counter()
+            n = i1 - i0
+            out = np.empty((n, SK.N_OUT))
+            status, bad = SK.run_block(
+                i0, n, drive, t0, 1.0 / dtp, gp, gstate, rp,
+                model.supra.area_m2, model.supra.refl, model.supra.alpha, sup_out, sup_in,
+                model.sub.area_m2, model.sub.refl, model.sub.alpha, sub_out, sub_in,
+                lip_mode, lip, rad_state, const, noise.draw(n), mem, out, work,
+            )  # fmt: skip
+            c2 = time.perf_counter()
+            if status != SK.STATUS_OK:
+                t_bad = (i0 + bad) / sr
+                q = _DIVERGED_QUANTITY[status]
+                raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
+                                         t_s=t_bad, quantity=q)  # fmt: skip
+            t = np.arange(i0, i1) / sr
+            block = {"t_s": t}
+            for key, col in _KERNEL_COLUMNS.items():
+                block[key] = out[:, col]
+            xi02 = np.interp(t, track.t_s, track.xi02_m)
+            strain = np.interp(t, track.t_s, track.strain)
+            block["xi02_m"] = xi02
+            block["psi02_m"] = np.interp(t, track.t_s, track.psi02_m)
+            block["strain"] = strain
+            block["glottal_angle_deg"] = np.degrees(2.0 * np.arctan2(np.maximum(xi02, 0.0), Lg0 * (1.0 + strain)))
+            acts = model.activation.at(t)
+            for j, m in enumerate(posture.MUSCLES):
+                block[f"activation_{m}"] = acts[:, j]
+            sink.write(i0, block)
+            post_t.append(track.t_s[:-1:decim])
+            post_rows.append(track.state[:-1:decim])
+            c3 = time.perf_counter()
+            timing["posture_s"] += c1 - c0
+            timing["audio_s"] += c2 - c1
+            timing["io_s"] += c3 - c2
+            bar.update(n / sr)
+            i0 = i1
+            k += 1
+    return {
+        "posture_t_s": np.concatenate(post_t),
+        "posture_state": np.concatenate(post_rows),
+        "timing": timing,
+    }
+
+
+@dataclass
+class SynthesisResult:
+    """Signals at the audio rate (``signals`` keyed as signals.npz) and the model that made them."""
+
+    sr_Hz: int
+    signals: dict
+    model: Model
+    posture_t_s: np.ndarray
+    posture_state: np.ndarray
+    timing: dict
+
+    def __getitem__(self, key):
+        return self.signals[key]
+
+
+def synthesize(cfg: dict, *, activation: posture.Activation | None = None, progress: bool | None = False) -> SynthesisResult:
+    """Run a (resolved) configuration in memory.  See :func:`synth.config.resolve`."""
+    model = build_model(cfg, activation)
+    sink = MemorySink(model.n_samples)
+    summary = run(model, sink, progress=progress)
+    return SynthesisResult(model.sr_Hz, sink.arrays, model, summary["posture_t_s"], summary["posture_state"],
+                           summary["timing"])  # fmt: skip
