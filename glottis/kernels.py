@@ -116,7 +116,7 @@ def kinetic_split(dp, ad, ke, r_visc, rho):
 
 
 @njit(cache=True)
-def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu):
+def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, visc):
     """Aerodynamic forces (N) on the lower (f1) and upper (f2) mass surfaces of an open glottis.
 
     Titze (2002) as coded in LeTalker (model.md 3.3) -- convergent, and divergent with flow
@@ -125,14 +125,14 @@ def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu):
     distributed over the depth as Poiseuille flow in a slit whose area is linear in depth.  For a narrow slit the flow is viscous, the pressure falls
     linearly from ps to pe and the forces tend to those of the closed glottis; without it (mu = 0)
     the pressures are Titze's, which jump at closure for any ps and let a glottis with no
-    prephonatory gap oscillate at any lung pressure.
+    prephonatory gap oscillate at any lung pressure.  visc: air viscosity (Pa s).
     """
     ad = a2 if a2 < sep * a1 else sep * a1
     q = ad / ae
     if q > 1.0:
         q = 1.0
     ke = 2.0 * q * (1.0 - q)
-    r_visc = slit_viscous_resistance(a1, a2, L, T, mu) if mu > 0.0 else 0.0
+    r_visc = slit_viscous_resistance(a1, a2, L, T, visc) if visc > 0.0 else 0.0
     pkd, dpv = kinetic_split(ps - pe, ad, ke, r_visc, rho)
     an = (1.0 - zn / T) * a1 + (zn / T) * a2
     # viscous drop: the fraction accumulated by depth z is (a1^-2 - a(z)^-2) / (a1^-2 - a2^-2)
@@ -157,7 +157,7 @@ def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu):
 
 
 @njit(cache=True)
-def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, rho, mu):
+def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, rho, visc):
     """Aerodynamic forces (N) on the lower (f1) and upper (f2) masses of the triangular glottis.
 
     Titze (2002) is applied slice by slice along the fold.  The contact regions of the two masses
@@ -177,7 +177,7 @@ def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, r
     f1 = L * zn * cmin * ph
     f2 = L * (T - zn) * cmin * ph
     if phi_open > 0.0 and a1 > delta and a2 > delta:
-        o1, o2 = titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, mu)
+        o1, o2 = titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, visc)
         f1 += phi_open * o1
         f2 += phi_open * o2
     elif phi_open > 0.0:  # below the closed-area threshold: treat as closed
@@ -194,7 +194,7 @@ def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, r
 
 
 @njit(cache=True)
-def observe(y, rp, ps, pe, ae, gp, rho, mu):
+def observe(y, rp, ps, pe, ae, gp, rho, visc):
     """(upper open area, lower open area, contact area, mean intraglottal pressure) at state y."""
     L = rp[R_L]
     T = rp[R_T]
@@ -203,13 +203,13 @@ def observe(y, rp, ps, pe, ae, gp, rho, mu):
     al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
     x1 = y[X_L] + 0.5 * rp[R_XIL]
     x2 = y[X_U] + 0.5 * rp[R_XIU]
-    f1, f2 = titze2002_forces(ps, pe, al, au, x1, x2, cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA], rho, mu)
+    f1, f2 = titze2002_forces(ps, pe, al, au, x1, x2, cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA], rho, visc)
     contact = L * ((T - zn) * cu + zn * cl)
     return au, al, contact, (f1 + f2) / (L * T)
 
 
 @njit(cache=True)
-def derivatives(y, rp, ps, pe, ae, gp, rho, mu, dy):
+def derivatives(y, rp, ps, pe, ae, gp, rho, visc, dy):
     """dy/dt of the three-mass body-cover model (ST1995 eqs. 1-3; A2022 triangular glottis)."""
     L = rp[R_L]
     T = rp[R_T]
@@ -227,7 +227,7 @@ def derivatives(y, rp, ps, pe, ae, gp, rho, mu, dy):
     # ---- aerodynamic forces (T2002, slice by slice along the triangular glottis) ------------
     fe_l, fe_u = titze2002_forces(
         ps, pe, al, au, xl + 0.5 * rp[R_XIL], xu + 0.5 * rp[R_XIU], cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA],
-        rho, mu,
+        rho, visc,
     )
 
     # ---- collision: -h/L * integral of (w + eta_col w^3) over the contacting length ----------
@@ -254,21 +254,21 @@ def derivatives(y, rp, ps, pe, ae, gp, rho, mu, dy):
 
 
 @njit(cache=True)
-def step(y, rp, ps, pe, ae, gp, rho, mu, dt_s, k1, k2, k3, k4, tmp):
+def step(y, rp, ps, pe, ae, gp, rho, visc, dt_s, k1, k2, k3, k4, tmp):
     """One classical RK4 step of the masses (pressures held over the step, as LeTalker does).
 
     k1..k4, tmp: work arrays of shape (6,).  Returns 0, or 1 if the new state is not finite.
     """
-    derivatives(y, rp, ps, pe, ae, gp, rho, mu, k1)
+    derivatives(y, rp, ps, pe, ae, gp, rho, visc, k1)
     for i in range(N_STATE):
         tmp[i] = y[i] + 0.5 * dt_s * k1[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k2)
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k2)
     for i in range(N_STATE):
         tmp[i] = y[i] + 0.5 * dt_s * k2[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k3)
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k3)
     for i in range(N_STATE):
         tmp[i] = y[i] + dt_s * k3[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, mu, k4)
+    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k4)
     status = 0
     for i in range(N_STATE):
         y[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -43,10 +43,7 @@ class BodyCoverParams:
     density_kg_m3: float = param(1040.0, "kg/m^3", 500.0, 2000.0, "TS2002 [C-S]")
     shear_cover_Pa: float = param(500.0, "Pa", 1.0, 1e5, "TBCM MuscleActivation [C-A]; LeTalker 500 [C-S]")
     shear_body_Pa: float = param(1000.0, "Pa", 1.0, 1e5, "TBCM MuscleActivation [C-A]; LeTalker 500 [C-S]")
-    zeta_upper: float = param(
-        0.4, "1", 0.0, 5.0,
-        "0.6 in Ishizaka & Flanagan (1972), ST1995 and LeTalker, for inviscid flow; 0.4 here because the viscous slit loss now carries part of the dissipation (see module docstring)",
-    )
+    zeta_upper: float = param(0.6, "1", 0.0, 5.0, "ST1995 / Ishizaka & Flanagan (1972) damping ratio of the upper mass [C-S]")
     zeta_lower: float = param(0.1, "1", 0.0, 5.0, "ST1995 damping ratio of the lower cover mass")
     zeta_body: float = param(0.1, "1", 0.0, 5.0, "ST1995 damping ratio of the body")
     zeta_collision: float = param(1.0, "1", 0.0, 10.0, "ST1995: damping ratio added in contact (times contact fraction, A2022)")

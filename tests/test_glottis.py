@@ -1,0 +1,114 @@
+"""The triangular body-cover kernels against their plain-Python twins, and their physics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import glottis
+import glottis.kernels as GK
+from glottis.params import KERNEL_FIELDS
+
+from naive import gl_derivatives, gl_forces, gl_geometry, gl_rk4, gl_rules
+
+G = glottis.BodyCoverParams()
+GP = G.kernel_args()
+RHO, MU = 1.146, 1.8369e-5
+
+
+def test_kernel_index_constants_match_parameter_layout():
+    assert len(KERNEL_FIELDS) == GK.N_G
+    assert KERNEL_FIELDS[GK.G_L0] == "rest_length_m" and KERNEL_FIELDS[GK.G_DELTA] == "closed_area_m2"
+    assert KERNEL_FIELDS[GK.G_ZU] == "zeta_upper" and KERNEL_FIELDS[GK.G_SEP] == "separation_ratio"
+
+
+def _random_rules(rng):
+    args = (rng.uniform(-0.3, 0.4), rng.uniform(0, 1), rng.uniform(-1e-3, 6e-3),
+            rng.uniform(-1e3, 5e4), rng.uniform(0, 2e5), rng.uniform(0, 2e5))  # fmt: skip
+    rp = np.empty(GK.N_RULES)
+    GK.rules(*args, GP, rp)
+    return args, rp
+
+
+def test_rules_match_titze_story_twin(rng):
+    for _ in range(100):
+        args, rp = _random_rules(rng)
+        r = gl_rules(*args, G)
+        got = {"L": rp[GK.R_L], "T": rp[GK.R_T], "zn": rp[GK.R_ZN], "mu": rp[GK.R_MU], "ml": rp[GK.R_ML],
+               "mb": rp[GK.R_MB], "ku": rp[GK.R_KU], "kl": rp[GK.R_KL], "kc": rp[GK.R_KC], "kb": rp[GK.R_KB],
+               "xiu": rp[GK.R_XIU], "xil": rp[GK.R_XIL]}  # fmt: skip
+        for k, v in r.items():
+            np.testing.assert_allclose(got[k], v, rtol=1e-12, atol=1e-18, err_msg=k)
+
+
+def test_triangular_geometry_matches_twin(rng):
+    for _ in range(500):
+        x, xi, L = rng.normal(0, 1e-3), rng.choice([0.0, 1.0]) * rng.normal(0, 2e-3), 0.016
+        np.testing.assert_allclose(GK.mass_geometry(x, xi, L), gl_geometry(x, xi, L), rtol=1e-10, atol=1e-22)
+
+
+def test_contact_fraction_and_area_of_the_triangle():
+    L, xi = 0.016, 1e-3
+    assert GK.mass_geometry(0.0, xi, L)[:2] == (pytest.approx(L * xi), 0.0)  # at rest: triangle L xi
+    a, frac, _, _ = GK.mass_geometry(-0.5e-3, xi, L)  # half the length in contact
+    assert frac == pytest.approx(0.5) and a == pytest.approx(L * 0.5e-3 / 2)
+    assert GK.mass_geometry(-1.1e-3, xi, L)[:2] == (0.0, 1.0)
+
+
+def test_pressure_forces_match_twin_in_every_contact_case(rng):
+    L, T, zn, ae = 0.016, 0.003, 0.0013, 0.5e-4
+    cases = 0
+    for _ in range(2000):
+        a1, a2 = [max(0.0, v) for v in rng.normal(0.05e-4, 0.1e-4, 2)]
+        c1 = 1.0 if a1 == 0 else rng.choice([0.0, rng.uniform(0, 1)])
+        c2 = 1.0 if a2 == 0 else rng.choice([0.0, rng.uniform(0, 1)])
+        x1, x2 = a1 / (2 * L) + rng.normal(0, 1e-5), a2 / (2 * L) + rng.normal(0, 1e-5)
+        ps, pe = rng.uniform(0, 1500), rng.normal(0, 300)
+        for mu in (0.0, MU):
+            got = GK.titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, 1.2, 1e-11, RHO, mu)
+            ref = gl_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, 1.2, 1e-11, RHO, mu)
+            np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
+        cases += 1
+    assert cases == 2000
+
+
+def test_forces_are_continuous_as_the_glottis_closes():
+    """With the viscous slit loss the open-glottis forces tend to the closed-glottis ones."""
+    L, T, zn, ae, ps, pe = 0.016, 0.003, 0.0013, 0.5e-4, 800.0, 0.0
+    closed = np.array(GK.titze2002_forces(ps, pe, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, L, T, zn, ae, 1.2, 1e-11, RHO, MU))
+    for a in (1e-8, 1e-9, 1e-10):
+        x = a / (2 * L)
+        near = np.array(GK.titze2002_forces(ps, pe, a, a, x, x, 0.0, 0.0, L, T, zn, ae, 1.2, 1e-11, RHO, MU))
+        assert abs(near.sum() - closed.sum()) < 0.02 * closed.sum()
+    # without viscosity the total force jumps by about ps L T / 2 at closure
+    x = 1e-10 / (2 * L)
+    inviscid = np.array(GK.titze2002_forces(ps, pe, 1e-10, 1e-10, x, x, 0.0, 0.0, L, T, zn, ae, 1.2, 1e-11, RHO, 0.0))
+    assert closed.sum() - inviscid.sum() > 0.4 * ps * L * T / 2
+
+
+def test_derivatives_and_rk4_step_match_twin(rng):
+    dy = np.empty(6)
+    work = [np.empty(6) for _ in range(5)]
+    for _ in range(300):
+        args, rp = _random_rules(rng)
+        r = gl_rules(*args, G)
+        y = rng.normal(0, [3e-4, 0.3, 3e-4, 0.3, 1e-4, 0.1])
+        ps, pe, ae = rng.uniform(0, 1500), rng.normal(0, 300), 0.5e-4
+        GK.derivatives(y, rp, ps, pe, ae, GP, RHO, MU, dy)
+        np.testing.assert_allclose(dy, gl_derivatives(list(y), r, ps, pe, ae, G, RHO, MU), rtol=1e-9, atol=1e-9)
+        y2 = y.copy()
+        assert GK.step(y2, rp, ps, pe, ae, GP, RHO, MU, 1 / 44100, *work) == 0
+        np.testing.assert_allclose(y2, gl_rk4(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-9, atol=1e-15)
+
+
+def test_a_closed_glottis_passes_no_air():
+    rp = np.empty(GK.N_RULES)
+    GK.rules(0.0, 0.25, 0.0, 2e4, 6e4, 7e4, GP, rp)
+    y = np.array([-1e-4, 0.0, -1e-4, 0.0, 0.0, 0.0])
+    au, al, contact, _ = GK.observe(y, rp, 800.0, 0.0, 0.5e-4, GP, RHO, MU)
+    assert au == 0.0 and al == 0.0 and contact == pytest.approx(rp[GK.R_L] * rp[GK.R_T])
+
+
+def test_parameters_validate_with_names():
+    with pytest.raises(glottis.ParameterError, match=r"glottis.rest_length_m=-1 m is outside"):
+        glottis.BodyCoverParams(rest_length_m=-1)
