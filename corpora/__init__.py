@@ -1,0 +1,22 @@
+"""Data in: EMG recordings (CSV/TSV, WAV, MAT, EDF/BDF), EMG processing to activations 0..1,
+recorded microphone signals, and the bundled |hi-hi-hi-hi-hi| case.
+
+    >>> import corpora
+    >>> rec = corpora.read_emg(corpora.HIHIHI_EMG)
+    >>> act = corpora.activations(rec)
+"""
+
+from pathlib import Path
+
+from .emg import MUSCLES, EmgRecording, assign_channels
+from .emg import read as read_emg
+from .emg import write as write_emg
+from .errors import ParameterError
+from .processing import EmgActivation, activations, envelope
+
+HIHIHI_DIR = Path(__file__).resolve().parent / "hihihi"
+HIHIHI_EMG = HIHIHI_DIR / "hihihi_emg_reconstructed.csv"
+HIHIHI_CONFIG = HIHIHI_DIR / "hihihi.toml"
+
+__all__ = ["HIHIHI_CONFIG", "HIHIHI_DIR", "HIHIHI_EMG", "MUSCLES", "EmgActivation", "EmgRecording",
+           "ParameterError", "activations", "assign_channels", "envelope", "read_emg", "write_emg"]

@@ -42,12 +42,25 @@ def _cmd_posture(args) -> int:
 
 
 def _cmd_run(args) -> int:
-    from . import config, output
+    from pathlib import Path
 
-    cfg = config.load(args.config) if args.config else config.resolve({})
-    res = output.write_run(args.output, cfg, force=args.force, progress=None if not args.no_progress else False)
+    from . import config, emgrun, output
+
+    progress = False if args.no_progress else None
+    src = args.input
+    if src is not None and Path(src).suffix.lower() == ".toml":
+        if args.config:
+            raise InputError("give either CONFIG.toml or --config, not both")
+        if args.channels or args.emg_kind or args.emg_rate:
+            raise InputError("--channels, --emg-kind and --emg-rate need an EMG file")
+        res = output.write_run(args.output, config.load(src), force=args.force, progress=progress)
+    else:
+        res = emgrun.run(args.output, src, args.config, channels=args.channels, emg_kind=args.emg_kind,
+                         emg_rate=args.emg_rate, force=args.force, progress=progress,
+                         echo=lambda line: print(line, file=sys.stderr))  # fmt: skip
     m = res["model"]
-    print(f"wrote {args.output}/audio.wav, signals.npz, figure.png, run.json "
+    extra = ", emg.npz, emg_log.txt" if src is None or Path(src).suffix.lower() != ".toml" else ""
+    print(f"wrote {args.output}/audio.wav, signals.npz, figure.png, run.json{extra} "
           f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)")
     return EXIT_OK
 
@@ -82,11 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser(
         "run",
-        help="synthesize: posture, vocal folds and tract, from a configuration",
-        description="Synthesize from CONFIG.toml (see synth.config) and write OUT/audio.wav, "
-        "OUT/signals.npz, OUT/figure.png (as TH2007 Fig. 7) and OUT/run.json.",
+        help="synthesize from EMG (the bundled |hi-hi-hi| case by default) or a configuration",
+        description="Synthesize and write OUT/audio.wav, OUT/signals.npz, OUT/figure.png (TH2007 Figs. 6-7) "
+        "and OUT/run.json.  INPUT is an EMG file (.csv .tsv .wav .mat .edf .bdf; then also OUT/emg.npz), "
+        "a CONFIG.toml with [activation] levels, or nothing: the bundled |hi-hi-hi-hi-hi| case "
+        "(reconstructed EMG, see corpora/hihihi/README.md).",
     )
-    r.add_argument("config", nargs="?", metavar="CONFIG.toml", help="run configuration (TOML)")
+    r.add_argument("input", nargs="?", metavar="INPUT", help="EMG file or CONFIG.toml (default: bundled hi-hi-hi)")
+    r.add_argument("--config", metavar="CONFIG.toml", help="run configuration for an EMG file ([lungs], [emg], ...)")
+    r.add_argument("--channels", metavar="MUSCLES", help="muscles in channel order, e.g. PCA,CT,TA,LCA (- skips a channel)")
+    r.add_argument("--emg-kind", choices=("auto", "raw", "envelope"), help="treat the EMG as raw or as envelopes "
+                   "(default: raw if it has negative values)")
+    r.add_argument("--emg-rate", type=float, metavar="HZ", help="EMG sample rate, for files that do not state it")
     r.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
     r.add_argument("--force", action="store_true", help="replace an existing OUT")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")

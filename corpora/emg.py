@@ -1,0 +1,434 @@
+"""EMG recordings: readers for CSV/TSV, WAV, MATLAB .mat (v5 and v7.3) and EDF/BDF, writers for
+the same formats, and the assignment of channels to the five intrinsic laryngeal muscles.
+
+Every problem with a file is a :class:`ParameterError` whose message starts with the file name
+and names the channel, row or field and what is wrong.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import edf
+from .errors import ParameterError
+
+MUSCLES = ("CT", "TA", "LCA", "PCA", "IA")
+#: allowed EMG sample rates (Hz): below 50 Hz nothing of an EMG survives; above 100 kHz is no EMG system
+RATE_RANGE_HZ = (50.0, 100_000.0)
+TIME_COLUMNS = ("t", "t_s", "time", "time_s", "seconds")
+RATE_VARIABLES = ("fs", "sr", "sample_rate_hz", "sample_rate", "srate", "rate", "fs_hz")
+FORMATS = ("csv", "tsv", "wav", "mat", "edf", "bdf")
+
+
+@dataclass(frozen=True)
+class EmgRecording:
+    """Channels (n samples, c channels) sampled at ``sr_Hz`` from ``t0_s``; ``path`` for messages."""
+
+    data: np.ndarray
+    channels: tuple
+    sr_Hz: float
+    t0_s: float = 0.0
+    path: str = "<memory>"
+    units: tuple = field(default=())
+
+    def __post_init__(self):
+        d = np.asarray(self.data, dtype=np.float64)
+        if d.ndim == 1:
+            d = d[:, None]
+        if d.ndim != 2 or d.shape[0] == 0 or d.shape[1] == 0:
+            raise ParameterError(f"{self.path}: no EMG samples")
+        if d.shape[0] < 2:
+            raise ParameterError(f"{self.path}: only {d.shape[0]} sample; an EMG needs at least 2")
+        chans = tuple(str(c) for c in self.channels)
+        if len(chans) != d.shape[1]:
+            raise ParameterError(f"{self.path}: {d.shape[1]} data columns but {len(chans)} channel names")
+        lo, hi = RATE_RANGE_HZ
+        if not (isinstance(self.sr_Hz, (int, float)) and math.isfinite(self.sr_Hz) and lo <= self.sr_Hz <= hi):
+            raise ParameterError(f"{self.path}: sample rate {self.sr_Hz!r} Hz is outside the allowed range [{lo:g}, {hi:g}] Hz")
+        bad = ~np.isfinite(d)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise ParameterError(
+                f"{self.path}: channel {chans[j]!r} has a non-finite value ({d[i, j]}) at sample {i} "
+                f"(t = {self.t0_s + i / self.sr_Hz:.4f} s)"
+            )
+        object.__setattr__(self, "data", d)
+        object.__setattr__(self, "channels", chans)
+
+    @property
+    def n(self) -> int:
+        return self.data.shape[0]
+
+    @property
+    def duration_s(self) -> float:
+        return self.n / self.sr_Hz
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.t0_s + np.arange(self.n) / self.sr_Hz
+
+    def channel(self, name: str) -> np.ndarray:
+        return self.data[:, self.channels.index(name)]
+
+
+# ----------------------------------------------------------------------------------------------
+# reading
+# ----------------------------------------------------------------------------------------------
+def read(path: str | Path, *, sample_rate_Hz: float | None = None) -> EmgRecording:
+    """Read an EMG file by its extension (.csv, .tsv/.txt, .wav, .mat, .edf, .bdf).
+
+    ``sample_rate_Hz`` is needed for CSV/TSV files without a time column and for .mat files
+    without a rate variable; where the file states a rate or a time column, a different
+    ``sample_rate_Hz`` is an error.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise ParameterError(f"{path}: no such file")
+    if path.is_dir():
+        raise ParameterError(f"{path}: is a folder, not an EMG file")
+    ext = path.suffix.lower().lstrip(".")
+    if ext == "txt":
+        ext = "tsv"
+    if ext not in FORMATS:
+        raise ParameterError(f"{path}: unknown EMG file type '.{ext}'; readable: {', '.join('.' + f for f in FORMATS)}")
+    if path.stat().st_size == 0:
+        raise ParameterError(f"{path}: the file is empty")
+    reader = {"csv": _read_delimited, "tsv": _read_delimited, "wav": _read_wav, "mat": _read_mat,
+              "edf": _read_edf, "bdf": _read_edf}[ext]  # fmt: skip
+    return reader(path, sample_rate_Hz)
+
+
+def _rate_from_time(t: np.ndarray, path, where: str = "row", first: int = 2) -> float:
+    """Sample rate from a time column; sample i is ``where`` i + first (CSV: file row i + 2)."""
+    if t.size < 2:
+        raise ParameterError(f"{path}: the time column needs at least 2 rows")
+    dt = np.diff(t)
+    if not np.all(np.isfinite(t)):
+        k = int(np.argmax(~np.isfinite(t)))
+        raise ParameterError(f"{path}: time column: non-finite value at {where} {k + first}")
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0))
+        raise ParameterError(
+            f"{path}: time does not increase at {where} {k + 1 + first}: {t[k + 1]!r} s after {t[k]!r} s"
+        )
+    step = float(np.median(dt))
+    if np.max(np.abs(dt - step)) > 0.01 * step + 1e-9:
+        k = int(np.argmax(np.abs(dt - step)))
+        raise ParameterError(
+            f"{path}: time steps are not uniform ({where} {k + 1 + first}: step {dt[k]:g} s, typical {step:g} s); resample first"
+        )
+    return 1.0 / step
+
+
+def _read_delimited(path: Path, rate):
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        raise ParameterError(f"{path}: not UTF-8 text") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise ParameterError(f"{path}: no data rows (only comments or blank lines)")
+    delim = "\t" if ("\t" in lines[0] or path.suffix.lower() in (".tsv", ".txt")) else ","
+    if delim == "," and ";" in lines[0] and "," not in lines[0]:
+        delim = ";"
+    rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
+    header = [h.strip() for h in rows[0]]
+
+    def is_number(s):
+        try:
+            float(s)
+            return True
+        except ValueError:
+            return False
+
+    if all(is_number(h) for h in header if h):
+        raise ParameterError(f"{path}: the first row must name the channels (e.g. time,PCA,CT,TA,LCA)")
+    if len(set(h.lower() for h in header)) != len(header):
+        raise ParameterError(f"{path}: duplicate column names in the header {header}")
+    body = rows[1:]
+    if not body:
+        raise ParameterError(f"{path}: a header but no data rows")
+    vals = np.empty((len(body), len(header)))
+    for i, r in enumerate(body):
+        if len(r) != len(header):
+            raise ParameterError(f"{path}: row {i + 2} has {len(r)} fields, the header has {len(header)}")
+        for j, x in enumerate(r):
+            try:
+                vals[i, j] = float(x)
+            except ValueError:
+                raise ParameterError(f"{path}: row {i + 2}, column {header[j]!r}: {x!r} is not a number") from None
+    tcol = [j for j, h in enumerate(header) if h.lower() in TIME_COLUMNS]
+    if tcol:
+        j = tcol[0]
+        sr = _rate_from_time(vals[:, j], path)
+        if rate is not None and abs(rate - sr) > 1e-6 * sr:
+            raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the time column says {sr:g} Hz")
+        t0 = float(vals[0, j])
+        keep = [k for k in range(len(header)) if k != j]
+    else:
+        if rate is None:
+            raise ParameterError(
+                f"{path}: no time column ({'/'.join(TIME_COLUMNS)}); give the sample rate (--emg-rate HZ or "
+                f"[emg] sample_rate_Hz)"
+            )
+        sr, t0, keep = float(rate), 0.0, list(range(len(header)))
+    if not keep:
+        raise ParameterError(f"{path}: only a time column, no channels")
+    return EmgRecording(vals[:, keep], tuple(header[k] for k in keep), sr, t0, str(path))
+
+
+def _read_wav(path: Path, rate):
+    import soundfile as sf
+
+    try:
+        data, sr = sf.read(str(path), dtype="float64", always_2d=True)
+    except (RuntimeError, sf.LibsndfileError) as exc:  # soundfile reports malformed files this way
+        raise ParameterError(f"{path}: not a readable WAV file ({exc})") from None
+    if rate is not None and abs(rate - sr) > 1e-6 * sr:
+        raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the WAV header says {sr} Hz")
+    if data.shape[0] == 0:
+        raise ParameterError(f"{path}: the WAV file holds no samples")
+    return EmgRecording(data, tuple(f"channel {i + 1}" for i in range(data.shape[1])), float(sr), 0.0, str(path))
+
+
+def _mat_v73(path: Path) -> bool:
+    with open(path, "rb") as f:
+        head = f.read(128)
+    return b"MATLAB 7.3" in head or head[:8] == b"\x89HDF\r\n\x1a\n"
+
+
+def _read_mat(path: Path, rate):
+    if _mat_v73(path):
+        variables = _read_mat73(path)
+    else:
+        import scipy.io
+
+        try:
+            raw = scipy.io.loadmat(str(path), squeeze_me=True, chars_as_strings=True)
+        except (ValueError, TypeError, OSError, NotImplementedError) as exc:
+            raise ParameterError(f"{path}: not a readable MATLAB file ({exc})") from None
+        variables = {k: v for k, v in raw.items() if not k.startswith("__")}
+    return _from_mat_variables(variables, path, rate)
+
+
+def _read_mat73(path: Path) -> dict:
+    try:
+        import h5py
+    except ImportError:  # pragma: no cover - h5py is a dependency
+        raise ParameterError(f"{path}: MATLAB v7.3 files need h5py (pip install h5py)") from None
+    out = {}
+    try:
+        with h5py.File(path, "r") as f:
+            for k, v in f.items():
+                if not isinstance(v, h5py.Dataset):
+                    continue
+                a = v[()]
+                if v.attrs.get("MATLAB_class", b"") in (b"char", "char"):
+                    out[k] = "".join(chr(int(c)) for c in np.ravel(a))
+                elif v.dtype == object:  # a cell array of strings: references to char datasets
+                    out[k] = ["".join(chr(int(c)) for c in np.ravel(f[r][()])) for r in np.ravel(a)]
+                else:
+                    out[k] = np.asarray(a).T  # MATLAB stores column-major
+    except OSError as exc:
+        raise ParameterError(f"{path}: not a readable MATLAB v7.3 (HDF5) file ({exc})") from None
+    return out
+
+
+def _from_mat_variables(var: dict, path, rate):
+    lower = {k.lower(): k for k in var}
+    sr = None
+    for name in RATE_VARIABLES:
+        if name in lower:
+            try:
+                sr = float(np.ravel(var[lower[name]])[0])
+            except (TypeError, ValueError, IndexError):
+                raise ParameterError(f"{path}: variable {lower[name]!r} is not a number") from None
+            break
+    if sr is not None and rate is not None and abs(rate - sr) > 1e-6 * sr:
+        raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the file says {sr:g} Hz")
+    t = None
+    for name in TIME_COLUMNS:
+        if name in lower:
+            t = np.ravel(np.asarray(var[lower[name]], dtype=np.float64))
+            break
+    if t is not None:
+        tsr = _rate_from_time(t, path, "sample", 0)
+        if sr is not None and abs(tsr - sr) > 1e-3 * sr:
+            raise ParameterError(f"{path}: the time vector says {tsr:g} Hz but {sr:g} Hz is stated")
+        sr = tsr
+    if sr is None:
+        sr = rate
+    if sr is None:
+        raise ParameterError(f"{path}: no sample rate: add a variable fs (Hz) or a time vector t, or give --emg-rate")
+    skip = {lower.get(n) for n in RATE_VARIABLES + TIME_COLUMNS} | {None}
+    # a matrix with channel labels ...
+    for mname in ("emg", "data"):
+        if mname in lower:
+            m = np.asarray(var[lower[mname]], dtype=np.float64)
+            if m.ndim == 1:
+                m = m[:, None]
+            labels = None
+            for lname in ("channels", "labels", "names"):
+                if lname in lower:
+                    labels = [str(x).strip() for x in np.ravel(var[lower[lname]])]
+            if m.shape[0] < m.shape[1]:
+                m = m.T
+            if labels is None:
+                labels = [f"channel {i + 1}" for i in range(m.shape[1])]
+            if len(labels) != m.shape[1]:
+                raise ParameterError(f"{path}: {m.shape[1]} EMG columns but {len(labels)} channel labels")
+            t0 = float(t[0]) if t is not None else 0.0
+            return EmgRecording(m, tuple(labels), float(sr), t0, str(path))
+    # ... or one vector per channel
+    chans, cols = [], []
+    for k, v in var.items():
+        if k in skip or k.lower() in ("channels", "labels", "names"):
+            continue
+        a = np.asarray(v)
+        if a.dtype.kind not in "fiu" or a.size < 2:
+            continue
+        if a.ndim == 2 and 1 in a.shape:
+            a = a.ravel()
+        if a.ndim != 1:
+            raise ParameterError(f"{path}: variable {k!r} has shape {a.shape}; expected one vector per channel")
+        chans.append(k)
+        cols.append(a.astype(np.float64))
+    if not cols:
+        raise ParameterError(f"{path}: no EMG channels (vectors named after the muscles, or a matrix 'emg')")
+    n = {c.size for c in cols}
+    if len(n) != 1:
+        raise ParameterError(f"{path}: channels have different lengths {sorted(n)}")
+    t0 = float(t[0]) if t is not None else 0.0
+    if t is not None and t.size != cols[0].size:
+        raise ParameterError(f"{path}: time vector has {t.size} samples, channels {cols[0].size}")
+    return EmgRecording(np.stack(cols, axis=1), tuple(chans), float(sr), t0, str(path))
+
+
+def _read_edf(path: Path, rate):
+    data, labels, sr, units = edf.read(path)
+    if rate is not None and abs(rate - sr) > 1e-6 * sr:
+        raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the EDF header says {sr:g} Hz")
+    return EmgRecording(data, tuple(labels), float(sr), 0.0, str(path), tuple(units))
+
+
+# ----------------------------------------------------------------------------------------------
+# writing (export, and the format-equivalence tests)
+# ----------------------------------------------------------------------------------------------
+def write(path: str | Path, rec: EmgRecording, *, wav_subtype: str = "FLOAT") -> None:
+    """Write a recording in the format given by the extension.  CSV/TSV carry a time column;
+    .mat (v5) and the MATLAB v7.3 variant (``*.v73.mat``) one vector per channel plus fs; WAV
+    loses the channel names; EDF/BDF scale each channel to its own range."""
+    path = Path(path)
+    ext = path.suffix.lower().lstrip(".")
+    if ext in ("csv", "tsv"):
+        delim = "," if ext == "csv" else "\t"
+        with open(path, "w", encoding="utf-8", newline="") as f:
+            f.write(delim.join(("t_s",) + rec.channels) + "\n")
+            for i, row in enumerate(rec.data):
+                f.write(delim.join([repr(float(rec.t0_s + i / rec.sr_Hz))] + [repr(float(x)) for x in row]) + "\n")
+    elif ext == "wav":
+        import soundfile as sf
+
+        sf.write(str(path), rec.data, int(round(rec.sr_Hz)), subtype=wav_subtype)
+    elif ext == "mat" and path.name.lower().endswith(".v73.mat"):
+        _write_mat73(path, rec)
+    elif ext == "mat":
+        import scipy.io
+
+        scipy.io.savemat(str(path), {**{_matname(c): rec.data[:, j] for j, c in enumerate(rec.channels)},
+                                     "fs": rec.sr_Hz})  # fmt: skip
+    elif ext in ("edf", "bdf"):
+        edf.write(path, rec.data, [c[:16] for c in rec.channels], rec.sr_Hz, bdf=(ext == "bdf"))
+    else:
+        raise ParameterError(f"{path}: cannot write '.{ext}'; writable: {', '.join('.' + f for f in FORMATS)}")
+
+
+def _matname(c: str) -> str:
+    n = re.sub(r"\W", "_", c)
+    return n if n[:1].isalpha() else f"ch_{n}"
+
+
+def _write_mat73(path: Path, rec: EmgRecording) -> None:
+    """A MATLAB 7.3 file: HDF5 behind a 512-byte MATLAB header, one double vector per channel."""
+    import h5py
+
+    with h5py.File(path, "w", userblock_size=512) as f:
+        for j, c in enumerate(rec.channels):
+            d = f.create_dataset(_matname(c), data=rec.data[:, j][None, :])
+            d.attrs["MATLAB_class"] = np.bytes_("double")
+        d = f.create_dataset("fs", data=np.array([[rec.sr_Hz]]))
+        d.attrs["MATLAB_class"] = np.bytes_("double")
+    head = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Thu Jan  1 00:00:00 1970 HDF5 schema 1.00 ."
+    head = head.ljust(116) + b"\x00" * 8 + b"\x00\x02IM"
+    with open(path, "r+b") as f:
+        f.write(head.ljust(512, b"\x00"))
+
+
+# ----------------------------------------------------------------------------------------------
+# channels -> muscles
+# ----------------------------------------------------------------------------------------------
+def _tokens(name: str) -> set:
+    return {t.upper() for t in re.split(r"[^A-Za-z0-9]+", name) if t}
+
+
+def assign_channels(rec: EmgRecording, mapping=None) -> dict:
+    """{muscle: channel index}.
+
+    Without a mapping, a channel belongs to a muscle when one of the words of its name is the
+    muscle's abbreviation (case-insensitive: "PCA", "r_pca", "EMG CT").  ``mapping`` is either a
+    list in channel order (``["PCA", "CT", "-", "TA"]``; "-" skips a channel) or a dict
+    ``{muscle: channel name}``.
+    """
+    out = {}
+    if mapping is None:
+        for j, name in enumerate(rec.channels):
+            hits = _tokens(name) & set(MUSCLES)
+            if len(hits) > 1:
+                raise ParameterError(f"{rec.path}: channel {name!r} names several muscles {sorted(hits)}; give a mapping")
+            if hits:
+                m = hits.pop()
+                if m in out:
+                    raise ParameterError(
+                        f"{rec.path}: channels {rec.channels[out[m]]!r} and {name!r} both look like {m}; give a mapping"
+                    )
+                out[m] = j
+        if not out:
+            raise ParameterError(
+                f"{rec.path}: no channel is named after a muscle ({', '.join(MUSCLES)}); channels are "
+                f"{list(rec.channels)}: give a mapping, e.g. --channels {','.join(['PCA', 'CT', 'TA', 'LCA'][:len(rec.channels)])}"
+            )
+        return out
+    if isinstance(mapping, str):
+        mapping = [m.strip() for m in mapping.split(",")]
+    if isinstance(mapping, dict):
+        for m, ch in mapping.items():
+            mu = str(m).upper()
+            if mu not in MUSCLES:
+                raise ParameterError(f"channel mapping: unknown muscle {m!r}; muscles are {', '.join(MUSCLES)}")
+            lower = [c.lower() for c in rec.channels]
+            if str(ch).lower() not in lower:
+                raise ParameterError(f"{rec.path}: the mapping names channel {ch!r}, which is not in the file {list(rec.channels)}")
+            out[mu] = lower.index(str(ch).lower())
+        return out
+    mapping = list(mapping)
+    if len(mapping) > len(rec.channels):
+        raise ParameterError(
+            f"{rec.path}: the mapping names {len(mapping)} channels ({','.join(mapping)}) but the file has {len(rec.channels)}"
+        )
+    for j, m in enumerate(mapping):
+        if m in ("-", "", "_"):
+            continue
+        mu = m.upper()
+        if mu not in MUSCLES:
+            raise ParameterError(f"channel mapping: unknown muscle {m!r} for channel {j + 1}; muscles are {', '.join(MUSCLES)} (or - to skip)")
+        if mu in out:
+            raise ParameterError(f"channel mapping: {mu} is given twice")
+        out[mu] = j
+    return out

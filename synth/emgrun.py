@@ -1,0 +1,123 @@
+"""EMG in, voice out: ``synth run [EMG_FILE] [--config CONFIG.toml]``.
+
+Without a file, the bundled |hi-hi-hi-hi-hi| case runs (``corpora/hihihi``: a reconstruction of
+the EMG of TH2007 Fig. 6 and the paper's assumptions for IA and lung pressure).  The EMG is read
+(``corpora.emg``), turned into activations (``corpora.processing``), and drives the posture model
+from t = 0 at the first EMG sample; the outputs are those of ``synth run`` plus ``emg.npz`` (the
+normalised envelopes and the activations at the processing rate) and ``emg_log.txt``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+import corpora
+import posture
+
+from . import config as cfgmod
+from .exceptions import InputError, translated
+
+
+def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None):
+    """Resolve (config, recording, EmgActivation) for an EMG run; nothing is written."""
+    bundled = emg_path is None
+    emg_path = Path(emg_path) if emg_path is not None else corpora.HIHIHI_EMG
+    if config_path is None and bundled:
+        config_path = corpora.HIHIHI_CONFIG
+    raw = {}
+    origin = ""
+    if config_path is not None:
+        config_path = Path(config_path)
+        try:
+            raw = tomllib.loads(config_path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError(f"{config_path}: no such configuration file") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{config_path}: not valid TOML ({exc})") from None
+        origin = str(config_path)
+    if "activation" in raw:
+        raise InputError(f"{origin}: [activation] cannot be given with an EMG file: the EMG sets the activations "
+                         f"(use [emg] hold for muscles that were not recorded)")  # fmt: skip
+    emg_cfg = cfgmod.resolve({"emg": raw.get("emg", {})}, origin).get("emg", {})
+    if channels is not None:
+        emg_cfg["channels"] = [c.strip() for c in channels.split(",")] if isinstance(channels, str) else list(channels)
+    if emg_kind is not None:
+        emg_cfg["kind"] = emg_kind
+    if emg_rate is not None:
+        emg_cfg["sample_rate_Hz"] = float(emg_rate)
+    with translated():
+        rec = corpora.read_emg(emg_path, sample_rate_Hz=emg_cfg.get("sample_rate_Hz"))
+        lung_channel = raw.get("lungs", {}).get("channel") if isinstance(raw.get("lungs"), dict) else None
+        act = corpora.activations(
+            rec,
+            mapping=emg_cfg.get("channels"),
+            kind=emg_cfg.get("kind", "auto"),
+            bandpass_Hz=tuple(emg_cfg.get("bandpass_Hz", corpora.processing.DEFAULTS["bandpass_Hz"])),
+            envelope_lowpass_Hz=emg_cfg.get("envelope_lowpass_Hz", corpora.processing.DEFAULTS["envelope_lowpass_Hz"]),
+            normalise=emg_cfg.get("normalise", "max"),
+            mvc=emg_cfg.get("mvc"),
+            delay_s=emg_cfg.get("delay_s"),
+            gain=emg_cfg.get("gain"),
+            hold=emg_cfg.get("hold"),
+            rate_Hz=emg_cfg.get("rate_Hz", corpora.processing.DEFAULTS["rate_Hz"]),
+            lung_channel=lung_channel,
+        )
+    raw = dict(raw)
+    raw.setdefault("duration_s", round(act.duration_s, 6))
+    if raw["duration_s"] > act.duration_s + 1e-9:
+        raise InputError(f"{origin or 'configuration'}: duration_s = {raw['duration_s']} s is longer than the EMG "
+                         f"({act.duration_s:.3f} s in {emg_path})")  # fmt: skip
+    if act.lung_Pa is not None:
+        t_rel = act.t_s - act.t_s[0]
+        raw["lungs"] = {k: v for k, v in raw["lungs"].items() if k != "channel"}
+        raw["lungs"]["pressure_Pa"] = [[float(a), float(b)] for a, b in zip(t_rel, act.lung_Pa)]
+    raw["emg"] = emg_cfg
+    cfg = cfgmod.resolve(raw, origin)
+    cfg["emg"] = {**emg_cfg, "file": str(emg_path), "bundled_reconstruction": bundled}
+    if act.lung_Pa is not None:
+        cfg["lungs"]["channel"] = lung_channel
+    return cfg, rec, act
+
+
+def activation_table(act) -> posture.Activation:
+    t = act.t_s - act.t_s[0]
+    return posture.Activation.from_arrays(t, **act.activation)
+
+
+def run(out, emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None, force=False,
+        progress=None, echo=print) -> dict:
+    """Write an EMG-driven run to OUT (see the module docstring)."""
+    from . import output
+
+    cfg, rec, act = load_inputs(emg_path, config_path, channels=channels, emg_kind=emg_kind, emg_rate=emg_rate)
+    for line in act.log:
+        echo(line)
+    digest = hashlib.sha256(Path(cfg["emg"]["file"]).read_bytes()).hexdigest()
+    t_rel = act.t_s - act.t_s[0]
+
+    def extra_files(tmp: Path):
+        arrays = {"t_s": t_rel}
+        for m, e in act.envelope.items():
+            arrays[f"envelope_{m}"] = e
+        for m, a in act.activation.items():
+            arrays[f"activation_{m}"] = a
+        np.savez(tmp / "emg.npz", **arrays)
+        (tmp / "emg_log.txt").write_text("\n".join(act.log) + "\n", encoding="utf-8")
+
+    title = "EMG: " + Path(cfg["emg"]["file"]).name
+    if cfg["emg"]["bundled_reconstruction"]:
+        title += " (RECONSTRUCTED from TH2007 Fig. 6, not a recording)"
+    fig_extra = {"envelopes": {m: (t_rel, e) for m, e in act.envelope.items()}, "title": title}
+    res = output.write_run(
+        out, cfg, force=force, progress=progress, activation=activation_table(act), extra_files=extra_files,
+        extra_provenance={"emg_input": {"file": cfg["emg"]["file"], "sha256": digest, "channels": list(rec.channels),
+                                        "sample_rate_Hz": rec.sr_Hz, "t0_s": rec.t0_s, "kinds": act.kind,
+                                        "held": act.held, "log": act.log}},
+        figure_extra=fig_extra,
+    )  # fmt: skip
+    res["config"] = cfg
+    return res

@@ -1,0 +1,133 @@
+"""corpora: EMG readers for every format, channel assignment, EMG processing, bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import corpora
+from corpora import EmgRecording, ParameterError, activations, read_emg, write_emg
+from synth.cli import main
+
+SR = 2000.0
+
+
+@pytest.fixture
+def rec(rng):
+    t = np.arange(int(0.5 * SR)) / SR
+    env = 0.2 + np.sin(np.pi * t / 0.5) ** 2
+    data = np.stack([env * rng.standard_normal(t.size) * 50, (1.2 - env) * rng.standard_normal(t.size) * 30], axis=1)
+    return EmgRecording(data, ("PCA", "ta_left"), SR, 0.0, "mem")
+
+
+@pytest.mark.parametrize("ext", ["csv", "tsv", "wav", "mat", "v73.mat", "edf", "bdf"])
+def test_every_format_round_trips(tmp_path, rec, ext):
+    p = tmp_path / f"x.{ext}"
+    write_emg(p, rec)
+    back = read_emg(p)
+    assert back.sr_Hz == pytest.approx(SR) and back.n == rec.n
+    if ext != "wav":  # WAV carries no channel names
+        assert set(back.channels) == set(rec.channels)
+        order = [back.channels.index(c) for c in rec.channels]
+    else:
+        order = [0, 1]
+    tol = {"edf": 2e-5, "bdf": 1e-7, "wav": 1e-6}.get(ext, 1e-12)
+    scale = np.ptp(rec.data, axis=0)
+    np.testing.assert_allclose(back.data[:, order] / scale, rec.data / scale, atol=tol)
+
+
+def test_channel_names_match_muscles_case_insensitively(rec):
+    assert corpora.assign_channels(rec) == {"PCA": 0, "TA": 1}
+    r2 = EmgRecording(rec.data, ("EMG 1", "EMG 2"), SR)
+    with pytest.raises(ParameterError, match="no channel is named after a muscle .* give a mapping"):
+        corpora.assign_channels(r2)
+    assert corpora.assign_channels(r2, "CT,-") == {"CT": 0}
+    assert corpora.assign_channels(r2, {"LCA": "emg 2"}) == {"LCA": 1}
+
+
+def test_raw_and_envelope_are_told_apart_and_logged(rec):
+    a = activations(rec, hold={"CT": 0.1, "LCA": 0.4, "IA": 0.35})
+    assert a.kind == {"PCA": "raw", "TA": "raw"}
+    assert any("treated as raw (guessed" in line for line in a.log)
+    env = EmgRecording(np.abs(rec.data), rec.channels, SR)
+    b = activations(env, hold={"CT": 0.1, "LCA": 0.4, "IA": 0.35})
+    assert b.kind["PCA"] == "envelope"
+    c = activations(env, kind="raw", hold={"CT": 0.1, "LCA": 0.4, "IA": 0.35})
+    assert c.kind["PCA"] == "raw"
+
+
+def test_processing_recovers_the_envelope_shape(rng):
+    """Band-limited noise modulated by a known envelope: the chain recovers it (normalised)."""
+    t = np.arange(int(2.0 * SR)) / SR
+    env = 0.1 + 0.9 * np.sin(np.pi * t / 2.0) ** 4
+    x = env * rng.standard_normal(t.size)
+    a = activations(EmgRecording(x[:, None], ("PCA",), SR), hold={m: 0.0 for m in ("CT", "TA", "LCA", "IA")})
+    got = a.activation["PCA"]
+    ref = np.interp(a.t_s, t, env)
+    mid = (a.t_s > 0.2) & (a.t_s < 1.8)
+    assert np.corrcoef(got[mid], ref[mid])[0, 1] > 0.97
+    assert got.max() == pytest.approx(1.0, abs=1e-3)
+
+
+def test_delay_gain_mvc_and_clipping_are_applied_and_logged(rec):
+    hold = {"CT": 0.1, "LCA": 0.4, "IA": 0.35}
+    base = activations(rec, hold=hold)
+    d = activations(rec, hold=hold, delay_s={"PCA": 0.05}, gain={"TA": 0.5})
+    k = int(0.05 * 1000)
+    np.testing.assert_allclose(d.activation["PCA"][k + 10:-10], base.activation["PCA"][10:-k - 10], atol=1e-9)
+    np.testing.assert_allclose(d.activation["TA"], 0.5 * base.activation["TA"], atol=1e-12)
+    m = activations(rec, hold=hold, normalise="mvc", mvc={"PCA": 1.0, "TA": 1.0})
+    assert any("clipped to 1" in line for line in m.log)
+    assert m.activation["PCA"].max() == 1.0
+
+
+def _bad(tmp_path, name, content: bytes | str):
+    p = tmp_path / name
+    p.write_bytes(content if isinstance(content, bytes) else content.encode())
+    return p
+
+
+@pytest.mark.parametrize(
+    "name, content, extra, message",
+    [
+        ("empty.csv", "", [], "the file is empty"),
+        ("empty.wav", b"", [], "the file is empty"),
+        ("nan.csv", "t_s,PCA,CT,TA,LCA\n0,1,1,1,1\n0.001,nan,1,1,1\n0.002,1,1,1,1\n", [], "channel 'PCA' has a non-finite value"),
+        ("back.csv", "t_s,PCA,CT,TA,LCA\n0,1,-1,1,1\n0.001,-1,1,1,1\n0.0005,1,1,1,1\n", [], "time does not increase at row 4"),
+        ("rep.csv", "t_s,PCA,CT,TA,LCA\n0,1,-1,1,1\n0.001,-1,1,1,1\n0.001,1,1,1,1\n", [], "time does not increase at row 4"),
+        ("map.csv", "t_s,a,b\n0,1,-1\n0.001,-1,1\n0.002,1,1\n", ["--channels", "PCA,CT,TA"], "the mapping names 3 channels"),
+        ("map2.csv", "t_s,PCA,b\n0,1,-1\n0.001,-1,1\n0.002,1,1\n", ["--config", "CFG"], "the mapping names channel 'EMG7'"),
+        ("text.csv", "t_s,PCA\n0,1\n0.001,abc\n", [], "row 3, column 'PCA': 'abc' is not a number"),
+        ("norate.csv", "PCA,CT\n1,-1\n-1,1\n", [], "no time column"),
+        ("trunc.edf", b"0       " + b" " * 100, [], "too short for an EDF/BDF header"),
+        ("garbage.wav", b"RIFF0000WAVEjunkjunk", [], "not a readable WAV file"),
+        ("garbage.mat", b"this is no matlab file at all" * 10, [], "not a readable MATLAB file"),
+        ("x.xyz", "1,2,3", [], "unknown EMG file type '.xyz'"),
+    ],
+)
+def test_bad_emg_files_give_one_line_and_no_output(tmp_path, capsys, name, content, extra, message):
+    p = _bad(tmp_path, name, content)
+    if "CFG" in extra:
+        cfg = tmp_path / "c.toml"
+        cfg.write_text('[emg]\nchannels = { PCA = "EMG7" }\n')
+        extra = ["--config", str(cfg)]
+    out = tmp_path / "out"
+    assert main(["run", str(p), *extra, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and str(p) in err[0], err
+    assert not out.exists()
+
+
+def test_a_missing_muscle_without_a_level_is_an_error(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[emg]\nhold = {}\n")
+    out = tmp_path / "out"
+    assert main(["run", str(corpora.HIHIHI_EMG), "--config", str(cfg), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "no channel for IA and no level to hold it at" in err and str(corpora.HIHIHI_EMG) in err
+    assert not out.exists()
+
+
+def test_absurd_sample_rate_is_refused(rec):
+    with pytest.raises(ParameterError, match=r"sample rate 5.0 Hz is outside the allowed range \[50, 100000\] Hz"):
+        EmgRecording(rec.data, rec.channels, 5.0)

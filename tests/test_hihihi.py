@@ -1,0 +1,122 @@
+"""Issue 4 acceptance: the bundled |hi-hi-hi-hi-hi| case, EMG as the only input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.signal import welch
+
+import corpora
+from synth import analysis, emgrun, pipeline
+from synth.cli import main
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hihihi") / "out"
+    assert main(["run", "-o", str(out), "--no-progress"]) == 0
+    return out, np.load(out / "signals.npz"), np.load(out / "emg.npz")
+
+
+@pytest.fixture(scope="module")
+def stretches(bundled):
+    _, d, _ = bundled
+    return analysis.voiced_stretches(d["t_s"], d["contact_area_m2"])
+
+
+def test_outputs_carry_the_emg_and_say_it_is_a_reconstruction(bundled):
+    out, d, e = bundled
+    for m in ("PCA", "CT", "TA", "LCA"):
+        assert f"envelope_{m}" in e.files
+    np.testing.assert_allclose(e["activation_IA"], 0.35)
+    prov = json.loads((out / "run.json").read_text())
+    assert prov["config"]["emg"]["bundled_reconstruction"] is True
+    assert prov["config"]["glottis"]["rest_length_m"] == 0.010
+    assert prov["config"]["lungs"]["pressure_Pa"] == [[0.0, 1000.0], [2.4, 1500.0]]
+    assert "treated as raw" in (out / "emg_log.txt").read_text()
+    assert d["t_s"][-1] == pytest.approx(2.4, abs=1e-3)
+
+
+@pytest.mark.published
+def test_five_voiced_stretches_and_four_devoiced_intervals(stretches):
+    assert len(stretches) == 5, stretches
+    for s in stretches:
+        assert s.n_cycles >= 10 and 80 <= s.f0_Hz <= 300
+
+
+@pytest.mark.published
+def test_devoicing_opens_the_glottis_as_in_the_paper(bundled, stretches):
+    """TH2007: peak glottal area 0.5-0.8 cm^2 and 60-80 degrees in the four devoiced intervals;
+    acceptance 0.4-0.9 cm^2 and 50-85 degrees."""
+    _, d, _ = bundled
+    intervals = analysis.devoiced_intervals(stretches)
+    assert len(intervals) == 4
+    for a, b in intervals:
+        sel = (d["t_s"] >= a) & (d["t_s"] <= b)
+        assert 0.4e-4 <= d["glottal_area_m2"][sel].max() <= 0.9e-4
+        assert 50.0 <= d["glottal_angle_deg"][sel].max() <= 85.0
+
+
+@pytest.mark.published
+def test_voice_offsets_follow_pca_and_onsets_follow_the_adductors(bundled, stretches):
+    _, _, e = bundled
+    t_pca, _ = analysis.peaks(e["t_s"], e["activation_PCA"], min_height=0.3)
+    t_ta, _ = analysis.peaks(e["t_s"], e["activation_TA"], min_height=0.5)
+    t_lca, _ = analysis.peaks(e["t_s"], e["activation_LCA"], min_height=0.5)
+    adductor_peaks = np.sort(np.concatenate([t_ta, t_lca]))
+    previous_offset = 0.0
+    for s in stretches:
+        assert np.min(np.abs(t_pca - s.offset_s)) <= 0.060
+        before = adductor_peaks[(adductor_peaks < s.onset_s) & (adductor_peaks > previous_offset)]
+        assert before.size, f"no TA or LCA peak before the onset at {s.onset_s:.3f} s"
+        assert s.onset_s - before.max() < 0.15
+        previous_offset = s.offset_s
+
+
+def _run(path, **kw):
+    cfg, rec, act = emgrun.load_inputs(path, corpora.HIHIHI_CONFIG, **kw)
+    return act, pipeline.synthesize(cfg, activation=emgrun.activation_table(act))
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return _run(corpora.HIHIHI_EMG)
+
+
+@pytest.mark.parametrize("ext, tol_act", [("tsv", 1e-12), ("wav", 1e-7), ("mat", 1e-12), ("v73.mat", 1e-12),
+                                          ("edf", 3e-5), ("bdf", 1e-7)])  # fmt: skip
+def test_the_same_emg_in_every_format_gives_the_same_activations_and_sound(tmp_path, reference, ext, tol_act):
+    ref_act, ref = reference
+    p = tmp_path / f"hihihi.{ext}"
+    corpora.write_emg(p, corpora.read_emg(corpora.HIHIHI_EMG))
+    act, res = _run(p, channels="PCA,CT,TA,LCA" if ext == "wav" else None)
+    for m in corpora.MUSCLES:
+        np.testing.assert_allclose(act.activation[m], ref_act.activation[m], atol=tol_act, err_msg=m)
+    po, pr = res["p_out_Pa"], ref["p_out_Pa"]
+    if tol_act <= 1e-7:  # lossless to the precision of the model: the same samples
+        assert np.std(po - pr) <= 1e-3 * np.std(pr)
+    # and in any case the same sound: voicing, F0, level and spectrum
+    a = analysis.voiced_stretches(ref["t_s"], ref["contact_area_m2"])
+    b = analysis.voiced_stretches(res["t_s"], res["contact_area_m2"])
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert abs(x.onset_s - y.onset_s) < 1e-3 and abs(x.offset_s - y.offset_s) < 1e-3
+        assert abs(x.f0_Hz - y.f0_Hz) < 0.01 * x.f0_Hz
+    assert abs(20 * np.log10(np.std(po) / np.std(pr))) < 0.1
+    f, s1 = welch(pr, 44100, nperseg=2048)
+    _, s2 = welch(po, 44100, nperseg=2048)
+    band = (f > 50) & (f < 5000)
+    assert np.sqrt(np.mean((10 * np.log10(s1[band] / s2[band])) ** 2)) < 0.5
+
+
+def test_the_reconstruction_script_regenerates_the_shipped_file(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_hihihi", corpora.HIHIHI_DIR / "make_hihihi.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    p = mod.make(tmp_path / "again.csv")
+    assert p.read_bytes() == corpora.HIHIHI_EMG.read_bytes()
+    assert "RECONSTRUCTED" in corpora.HIHIHI_EMG.read_text().splitlines()[0]
