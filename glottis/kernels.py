@@ -35,7 +35,7 @@ X_U, V_U, X_L, V_L, X_B, V_B = 0, 1, 2, 3, 4, 5
 N_STATE = 6
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rules(strain, a_ta, xi02_m, sig_muc_Pa, sig_lig_Pa, sig_ta_Pa, gp, out):
     """Titze & Story (2002) rules: body-cover parameters from posture (writes out (12,)).
 
@@ -77,7 +77,7 @@ def rules(strain, a_ta, xi02_m, sig_muc_Pa, sig_lig_Pa, sig_ta_Pa, gp, out):
     out[R_XIL] = xi + T * (gp[G_CONV0] - gp[G_CONV1] * a_ta)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def mass_geometry(x, xi, L):
     """Open area (both folds), contact fraction, and the integrals of w and w^3 over the
     contacting length, for a bar whose half-gap runs linearly from x + xi (z = 0) to x (z = L)."""
@@ -95,7 +95,7 @@ def mass_geometry(x, xi, L):
     return L * wp * wp / (wp - wn), frac, 0.5 * frac * L * wn, 0.25 * frac * L * wn * wn * wn
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def slit_viscous_resistance(a1, a2, L, T, mu):
     """Poiseuille resistance (Pa s/m^3) of a slit of length L whose area runs linearly from a1
     to a2 over the depth T: 12 mu L^2 integral(dz / a^3) = 12 mu L^2 T (a1 + a2) / (2 a1^2 a2^2)
@@ -103,7 +103,7 @@ def slit_viscous_resistance(a1, a2, L, T, mu):
     return 12.0 * mu * L * L * T * (a1 + a2) / (2.0 * a1 * a1 * a2 * a2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def kinetic_split(dp, ad, ke, r_visc, rho):
     """Split the transglottal drop dp into the kinetic pressure at the separation area ad and a
     viscous drop: dp = (1 - ke) Pkd + r_visc U with U = ad sqrt(2 Pkd / rho).  Returns
@@ -115,7 +115,7 @@ def kinetic_split(dp, ad, ke, r_visc, rho):
     return sign * root * root, sign * beta * root
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, visc):
     """Aerodynamic forces (N) on the lower (f1) and upper (f2) mass surfaces of an open glottis.
 
@@ -156,7 +156,7 @@ def titze2002_open(ps, pe, a1, a2, x1, x2, L, T, zn, ae, sep, rho, visc):
             L * (T - zn) * ps - L * ((T - zd) + (ad / an) * (zd - zn)) * pkd + v2)  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, rho, visc):
     """Aerodynamic forces (N) on the lower (f1) and upper (f2) masses of the triangular glottis.
 
@@ -208,67 +208,89 @@ def observe(y, rp, ps, pe, ae, gp, rho, visc):
     return au, al, contact, (f1 + f2) / (L * T)
 
 
-@njit(cache=True)
-def derivatives(y, rp, ps, pe, ae, gp, rho, visc, dy):
-    """dy/dt of the three-mass body-cover model (ST1995 eqs. 1-3; A2022 triangular glottis)."""
+# --- per-sample constants of the mechanics (from `prepare`) --------------------------------------
+P_DU, P_DL, P_DB, P_IMU, P_IML, P_IMB, P_CU, P_CL = range(8)
+N_PRE = 8
+
+
+@njit(cache=True, inline="always")
+def prepare(rp, gp, pre):
+    """Constants of one sample's mechanics: sqrt(m k) of the three dampers (d = 2 zeta sqrt(m k),
+    ST1995), reciprocal masses, and the collision stiffness per length h/L = 3 k / L."""
+    pre[P_DU] = 2.0 * math.sqrt(rp[R_MU] * rp[R_KU])
+    pre[P_DL] = 2.0 * math.sqrt(rp[R_ML] * rp[R_KL])
+    pre[P_DB] = 2.0 * gp[G_ZB] * math.sqrt(rp[R_MB] * rp[R_KB])
+    pre[P_IMU] = 1.0 / rp[R_MU]
+    pre[P_IML] = 1.0 / rp[R_ML]
+    pre[P_IMB] = 1.0 / rp[R_MB]
+    pre[P_CU] = gp[G_COLR] * rp[R_KU] / rp[R_L]
+    pre[P_CL] = gp[G_COLR] * rp[R_KL] / rp[R_L]
+
+
+@njit(cache=True, inline="always")
+def aero_forces(y, rp, ps, pe, ae, gp, rho, visc):
+    """Aerodynamic forces (N) on the lower and upper masses at state y (T2002, slice by slice)."""
     L = rp[R_L]
-    T = rp[R_T]
-    zn = rp[R_ZN]
+    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
+    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
+    return titze2002_forces(ps, pe, al, au, y[X_L] + 0.5 * rp[R_XIL], y[X_U] + 0.5 * rp[R_XIU], cl, cu, L, rp[R_T],
+                            rp[R_ZN], ae, gp[G_SEP], gp[G_DELTA], rho, visc)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def mechanics(y, rp, pre, gp, fe_l, fe_u, dy):
+    """dy/dt of the three-mass body-cover model under given aerodynamic forces (ST1995 eqs. 1-3
+    with the A2022 triangular contact): springs with cubic terms, coupling spring, dampers
+    (damping ratio raised by zeta_col times the contact fraction), collision."""
+    L = rp[R_L]
     xu, vu, xl, vl, xb, vb = y[X_U], y[V_U], y[X_L], y[V_L], y[X_B], y[V_B]
-    mu, ml, mb = rp[R_MU], rp[R_ML], rp[R_MB]
     ku, kl, kc, kb = rp[R_KU], rp[R_KL], rp[R_KC], rp[R_KB]
     eta = gp[G_ETA]
     eta_c = gp[G_ETACOL]
-
-    # ---- geometry and contact -------------------------------------------------------------
-    au, cu, i1u, i3u = mass_geometry(xu, rp[R_XIU], L)
-    al, cl, i1l, i3l = mass_geometry(xl, rp[R_XIL], L)
-
-    # ---- aerodynamic forces (T2002, slice by slice along the triangular glottis) ------------
-    fe_l, fe_u = titze2002_forces(
-        ps, pe, al, au, xl + 0.5 * rp[R_XIL], xu + 0.5 * rp[R_XIU], cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA],
-        rho, visc,
-    )
-
-    # ---- collision: -h/L * integral of (w + eta_col w^3) over the contacting length ----------
-    fcol_u = -gp[G_COLR] * ku / L * (i1u + eta_c * i3u)
-    fcol_l = -gp[G_COLR] * kl / L * (i1l + eta_c * i3l)
-
-    # ---- springs (ST1995, cubic) and dampers (zeta raised in contact) -----------------------
+    _, cu, i1u, i3u = mass_geometry(xu, rp[R_XIU], L)
+    _, cl, i1l, i3l = mass_geometry(xl, rp[R_XIL], L)
+    # collision: -h/L * integral of (w + eta_col w^3) over the contacting length
+    fcol_u = -pre[P_CU] * (i1u + eta_c * i3u)
+    fcol_l = -pre[P_CL] * (i1l + eta_c * i3l)
     du = xu - xb
     dl = xl - xb
     fku = -ku * (du + eta * du * du * du)
     fkl = -kl * (dl + eta * dl * dl * dl)
     fkb = -kb * (xb + eta * xb * xb * xb)
-    fdu = -2.0 * (gp[G_ZU] + gp[G_ZCOL] * cu) * math.sqrt(mu * ku) * (vu - vb)
-    fdl = -2.0 * (gp[G_ZL] + gp[G_ZCOL] * cl) * math.sqrt(ml * kl) * (vl - vb)
-    fdb = -2.0 * gp[G_ZB] * math.sqrt(mb * kb) * vb
+    fdu = -(gp[G_ZU] + gp[G_ZCOL] * cu) * pre[P_DU] * (vu - vb)
+    fdl = -(gp[G_ZL] + gp[G_ZCOL] * cl) * pre[P_DL] * (vl - vb)
+    fdb = -pre[P_DB] * vb
     fkc = -kc * (xl - xu)
-
     dy[X_U] = vu
-    dy[V_U] = (fku + fdu - fkc + fe_u + fcol_u) / mu
+    dy[V_U] = (fku + fdu - fkc + fe_u + fcol_u) * pre[P_IMU]
     dy[X_L] = vl
-    dy[V_L] = (fkl + fdl + fkc + fe_l + fcol_l) / ml
+    dy[V_L] = (fkl + fdl + fkc + fe_l + fcol_l) * pre[P_IML]
     dy[X_B] = vb
-    dy[V_B] = (fkb + fdb - (fku + fdu + fkl + fdl)) / mb
+    dy[V_B] = (fkb + fdb - (fku + fdu + fkl + fdl)) * pre[P_IMB]
 
 
-@njit(cache=True)
-def step(y, rp, ps, pe, ae, gp, rho, visc, dt_s, k1, k2, k3, k4, tmp):
-    """One classical RK4 step of the masses (pressures held over the step, as LeTalker does).
+@njit(cache=True, inline="always")
+def step(y, rp, ps, pe, ae, gp, rho, visc, dt_s, k1, k2, k3, k4, tmp, pre):
+    """Advance the masses one sample (in place).  Returns 0, or 1 if the state is not finite.
 
-    k1..k4, tmp: work arrays of shape (6,).  Returns 0, or 1 if the new state is not finite.
+    The aerodynamic forces are evaluated once, from the state at the start of the sample and the
+    pressures of the previous sample, and held over the step, since the tract exchanges pressures
+    only once per sample anyway; the mechanics (springs, dampers, collision) are integrated by
+    classical RK4 (LeTalker integrates the masses by RK4 too).  k1..k4, tmp: work arrays (6,);
+    pre: work array (N_PRE,).
     """
-    derivatives(y, rp, ps, pe, ae, gp, rho, visc, k1)
+    prepare(rp, gp, pre)
+    fe_l, fe_u = aero_forces(y, rp, ps, pe, ae, gp, rho, visc)
+    mechanics(y, rp, pre, gp, fe_l, fe_u, k1)
     for i in range(N_STATE):
         tmp[i] = y[i] + 0.5 * dt_s * k1[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k2)
+    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k2)
     for i in range(N_STATE):
         tmp[i] = y[i] + 0.5 * dt_s * k2[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k3)
+    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k3)
     for i in range(N_STATE):
         tmp[i] = y[i] + dt_s * k3[i]
-    derivatives(tmp, rp, ps, pe, ae, gp, rho, visc, k4)
+    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k4)
     status = 0
     for i in range(N_STATE):
         y[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

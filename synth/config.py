@@ -24,7 +24,7 @@ in) is what ``run.json`` records, so a run can be repeated exactly.
 
     [posture]                        # optional
     parameter_set = "titze_hunter_2007"
-    dt_s = 1e-4
+    dt_s = 2.5e-4                    # RK4 step of the posture model (4 kHz; see tests/test_speed.py)
     start = "cadaveric"              # or "settled": start at equilibrium under the t = 0 activation
 
     [glottis]                        # optional: any glottis.BodyCoverParams field
@@ -58,7 +58,7 @@ DEFAULTS = {
     "vowel": "i",
     "lungs": {"pressure_Pa": 800.0, "onset_s": 0.01},
     "activation": {"CT": 0.1, "TA": 0.25, "LCA": 0.5, "PCA": 0.0, "IA": 0.5},
-    "posture": {"parameter_set": posture.DEFAULT_SET, "dt_s": posture.DEFAULT_DT_S, "start": "cadaveric"},
+    "posture": {"parameter_set": posture.DEFAULT_SET, "dt_s": 2.5e-4, "start": "cadaveric"},
     "glottis": {},
     "tract": {"subglottal": tract.area.DEFAULT_SUBGLOTTAL},
 }

@@ -203,7 +203,7 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
     sub_in = np.zeros_like(sub_out)
     rad_state = np.zeros(2)
     mem = np.zeros(SK.N_MEM)
-    work = np.zeros((5, GK.N_STATE))
+    work = np.zeros((6, max(GK.N_STATE, GK.N_PRE)))
     lip_mode = TK.LIPS_RADIATION if tp.lip_radiation else TK.LIPS_OPEN
     lip = np.array(TK.lip_radiation_coefficients(model.supra.area_m2[-1], float(sr), tp.sound_speed_m_s))
     const = np.zeros(SK.N_CONST)

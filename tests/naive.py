@@ -206,13 +206,20 @@ def gl_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, rho, mu)
     return f1, f2
 
 
-def gl_derivatives(y, r, ps, pe, ae, g, rho, mu):
-    xu, vu, xl, vl, xb, vb = y
+def gl_aero(y, r, ps, pe, ae, g, rho, mu):
+    xu, _, xl, _, _, _ = y
     L, T, zn = r["L"], r["T"], r["zn"]
-    au, cu, i1u, i3u = gl_geometry(xu, r["xiu"], L)
-    al, cl, i1l, i3l = gl_geometry(xl, r["xil"], L)
-    fl, fu = gl_forces(ps, pe, al, au, xl + r["xil"] / 2, xu + r["xiu"] / 2, cl, cu, L, T, zn, ae,
-                       g.separation_ratio, g.closed_area_m2, rho, mu)  # fmt: skip
+    au, cu, _, _ = gl_geometry(xu, r["xiu"], L)
+    al, cl, _, _ = gl_geometry(xl, r["xil"], L)
+    return gl_forces(ps, pe, al, au, xl + r["xil"] / 2, xu + r["xiu"] / 2, cl, cu, L, T, zn, ae,
+                     g.separation_ratio, g.closed_area_m2, rho, mu)  # fmt: skip
+
+
+def gl_mechanics(y, r, g, fl, fu):
+    xu, vu, xl, vl, xb, vb = y
+    L = r["L"]
+    _, cu, i1u, i3u = gl_geometry(xu, r["xiu"], L)
+    _, cl, i1l, i3l = gl_geometry(xl, r["xil"], L)
     colu = -g.collision_ratio * r["ku"] / L * (i1u + g.eta_collision_m2 * i3u)
     coll = -g.collision_ratio * r["kl"] / L * (i1l + g.eta_collision_m2 * i3l)
     spring = lambda k, d: -k * (d + g.eta_m2 * d**3)
@@ -226,7 +233,9 @@ def gl_derivatives(y, r, ps, pe, ae, g, rho, mu):
 
 
 def gl_rk4(y, r, ps, pe, ae, g, rho, mu, h):
-    f = lambda s: gl_derivatives(s, r, ps, pe, ae, g, rho, mu)
+    """One sample: aerodynamic forces from the state at its start, held; RK4 on the mechanics."""
+    fl, fu = gl_aero(y, r, ps, pe, ae, g, rho, mu)
+    f = lambda s: gl_mechanics(s, r, g, fl, fu)
     k1 = f(y)
     k2 = f([a + h / 2 * b for a, b in zip(y, k1)])
     k3 = f([a + h / 2 * b for a, b in zip(y, k2)])

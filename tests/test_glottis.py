@@ -9,7 +9,7 @@ import glottis
 import glottis.kernels as GK
 from glottis.params import KERNEL_FIELDS
 
-from naive import gl_derivatives, gl_forces, gl_geometry, gl_rk4, gl_rules
+from naive import gl_aero, gl_forces, gl_geometry, gl_mechanics, gl_rk4, gl_rules
 
 G = glottis.BodyCoverParams()
 GP = G.kernel_args()
@@ -86,16 +86,20 @@ def test_forces_are_continuous_as_the_glottis_closes():
     assert closed.sum() - inviscid.sum() > 0.4 * ps * L * T / 2
 
 
-def test_derivatives_and_rk4_step_match_twin(rng):
+def test_forces_mechanics_and_step_match_twin(rng):
     dy = np.empty(6)
-    work = [np.empty(6) for _ in range(5)]
+    pre = np.empty(GK.N_PRE)
+    work = [np.empty(6) for _ in range(4)] + [np.empty(6), np.empty(GK.N_PRE)]
     for _ in range(300):
         args, rp = _random_rules(rng)
         r = gl_rules(*args, G)
         y = rng.normal(0, [3e-4, 0.3, 3e-4, 0.3, 1e-4, 0.1])
         ps, pe, ae = rng.uniform(0, 1500), rng.normal(0, 300), 0.5e-4
-        GK.derivatives(y, rp, ps, pe, ae, GP, RHO, MU, dy)
-        np.testing.assert_allclose(dy, gl_derivatives(list(y), r, ps, pe, ae, G, RHO, MU), rtol=1e-9, atol=1e-9)
+        fl, fu = GK.aero_forces(y, rp, ps, pe, ae, GP, RHO, MU)
+        np.testing.assert_allclose((fl, fu), gl_aero(list(y), r, ps, pe, ae, G, RHO, MU), rtol=1e-9, atol=1e-12)
+        GK.prepare(rp, GP, pre)
+        GK.mechanics(y, rp, pre, GP, fl, fu, dy)
+        np.testing.assert_allclose(dy, gl_mechanics(list(y), r, G, fl, fu), rtol=1e-9, atol=1e-9)
         y2 = y.copy()
         assert GK.step(y2, rp, ps, pe, ae, GP, RHO, MU, 1 / 44100, *work) == 0
         np.testing.assert_allclose(y2, gl_rk4(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-9, atol=1e-15)

@@ -120,3 +120,22 @@ def test_the_reconstruction_script_regenerates_the_shipped_file(tmp_path):
     p = mod.make(tmp_path / "again.csv")
     assert p.read_bytes() == corpora.HIHIHI_EMG.read_bytes()
     assert "RECONSTRUCTED" in corpora.HIHIHI_EMG.read_text().splitlines()[0]
+
+
+def test_posture_at_4kHz_changes_nothing_that_matters(reference):
+    """Synthesis runs the posture RK4 at 0.25 ms (config default) instead of 0.1 ms: the track
+    moves by < 1e-4 of its range, and voicing times, F0 and level do not change audibly."""
+    _, fast = reference
+    cfg, _, act = emgrun.load_inputs(None)
+    assert cfg["posture"]["dt_s"] == 2.5e-4
+    cfg = dict(cfg, posture=dict(cfg["posture"], dt_s=1e-4))
+    fine = pipeline.synthesize(cfg, activation=emgrun.activation_table(act))
+    for k in ("xi02_m", "strain"):
+        assert np.max(np.abs(fine[k] - fast[k])) < 1e-4 * np.ptp(fine[k])
+    a = analysis.voiced_stretches(fine["t_s"], fine["contact_area_m2"])
+    b = analysis.voiced_stretches(fast["t_s"], fast["contact_area_m2"])
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        assert abs(x.onset_s - y.onset_s) < 5e-4 and abs(x.offset_s - y.offset_s) < 5e-4
+        assert abs(x.f0_Hz - y.f0_Hz) < 1e-3 * x.f0_Hz
+    assert abs(20 * np.log10(fast["p_out_Pa"].std() / fine["p_out_Pa"].std())) < 0.05

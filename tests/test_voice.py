@@ -147,7 +147,7 @@ def test_coupled_kernel_matches_plain_python_twin():
         np.zeros(GK.N_RULES), sup.area_m2, sup.refl, sup.alpha, np.zeros(sup.area_m2.size),
         np.zeros(sup.area_m2.size), sub.area_m2, sub.refl, sub.alpha, np.zeros(sub.area_m2.size),
         np.zeros(sub.area_m2.size), TK.LIPS_RADIATION, lip, np.zeros(2), const, noise, np.zeros(SK.N_MEM), out,
-        np.zeros((5, 6)),
+        np.zeros((6, 8)),
     )  # fmt: skip
     assert status == 0
     ref = coupled_naive(n, drive.tolist(), rate, model.glottis_params, tp.replace(aspiration_gain_m3_s=1e-11),
