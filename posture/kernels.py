@@ -80,7 +80,7 @@ STATUS_OK = 0
 STATUS_NONFINITE = 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def passive_law(eps, s0, s2, e1, e2, B):
     """Passive stress (Pa) and tangent modulus (Pa) at strain eps.
 
@@ -99,7 +99,7 @@ def passive_law(eps, s0, s2, e1, e2, B):
     return stress, modulus
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def velocity_factor(x):
     """Hill-type stress-velocity factor g(x), x = strain rate / maximum strain rate.
 
@@ -112,7 +112,7 @@ def velocity_factor(x):
     return (x + 1.0 / 9.0) / ((5.0 / 9.0) * x + 1.0 / 9.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hardening(x, quad, quart, limit):
     """Nonlinear stiffness factor 1 + quad x^2 + H(|x| - limit) quart (|x| - limit)^4 (Titze 2006 3.14-3.19)."""
     ax = abs(x)
@@ -123,7 +123,7 @@ def hardening(x, quad, quart, limit):
     return f
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def smoothstep(u):
     """0 for u <= 0, 1 for u >= 1, 3u^2 - 2u^3 between (C1)."""
     if u <= 0.0:
@@ -133,7 +133,7 @@ def smoothstep(u):
     return u * u * (3.0 - 2.0 * u)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def kinematics(y, scal):
     """Vocal-process position and vocal-fold strain from the joint state.
 
@@ -161,7 +161,7 @@ def kinematics(y, scal):
     return xi02, psi02, eps, eps_a, deps, dxi02
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def tissue_strain(i, y, eps, deps, scal, tis):
     """Strain and strain rate of tissue i (see module docstring for the choices)."""
     L = tis[i, C_L]
@@ -178,7 +178,7 @@ def tissue_strain(i, y, eps, deps, scal, tis):
     return eps * r, deps * r
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rhs(y, act, scal, tis, dydt):
     """dy/dt of the posture state y (shape (22,)) for muscle activations act (shape (5,)).
 
@@ -275,7 +275,7 @@ def rhs(y, act, scal, tis, dydt):
     ) / Meff
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _interp_row(t, act_t, act_v, j, out):
     """Linear interpolation of the activation table at time t (held beyond its ends).
 

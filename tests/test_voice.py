@@ -236,5 +236,5 @@ def test_a_diverging_run_reports_time_and_quantity_and_writes_nothing(tmp_path, 
 
 def test_posture_track_drives_the_glottis(modal):
     """xi02, psi02 and strain in signals.npz are the posture track's, at the audio rate."""
-    tr = posture.simulate(posture.Activation.constant(**MODAL), 0.5)
+    tr = posture.simulate(posture.Activation.constant(**MODAL), 0.5, dt_s=modal.model.posture_dt_s)
     np.testing.assert_allclose(modal["xi02_m"][::441], np.interp(modal["t_s"][::441], tr.t_s, tr.xi02_m), atol=1e-9)

@@ -46,7 +46,7 @@ def attenuation(area, dz_m, k_loss, out):
         out[j] = a if a > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def scatter(out_w, in_w, refl, alpha, parity):
     """Scatter every inner junction j = parity, parity + 2, ... (1 <= j <= N - 1) in place."""
     n = out_w.shape[0]
@@ -77,7 +77,7 @@ def lip_radiation_coefficients(a_lip_m2, sr_Hz, c_m_s):
     return a2, a1, b2, b1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lips(out_w, in_w, alpha, mode, a2, a1, b2, b1, rad_state):
     """Far-end junction N of the supraglottal tube.  rad_state = [f_prev, b_prev] (updated).
 
@@ -97,7 +97,7 @@ def lips(out_w, in_w, alpha, mode, a2, a1, b2, b1, rad_state):
     return f, b
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lungs(out_w, in_w, alpha, p_lung_Pa, r_lung):
     """Far-end junction of the subglottal tube: a pressure source behind a termination of
     reflection r (LeTalker: in = 0.9 PL - 0.8 b, i.e. r = -0.8, (1 - r)/2 = 0.9), so that with a
@@ -106,7 +106,7 @@ def lungs(out_w, in_w, alpha, p_lung_Pa, r_lung):
     in_w[n - 1] = r_lung * alpha[n - 1] * out_w[n - 1] + 0.5 * (1.0 - r_lung) * p_lung_Pa
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def glottal_flow(p_inc_sub, p_inc_epi, a_g, a_sub, a_epi, rho, c, r_visc):
     """Glottal volume velocity (m^3/s) from the incident waves (Titze 1984 eq. 31; Titze 2002),
     with the viscous loss of a narrow slit (Lucero et al. 2015, as in TBCM's variant).
