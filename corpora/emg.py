@@ -189,13 +189,18 @@ def _read_wav(path: Path, rate):
 
     try:
         data, sr = sf.read(str(path), dtype="float64", always_2d=True)
-    except (RuntimeError, sf.LibsndfileError) as exc:  # soundfile reports malformed files this way
-        raise ParameterError(f"{path}: not a readable WAV file ({exc})") from None
+    except Exception as exc:  # any failure of libsndfile on this file means the file is bad
+        raise ParameterError(f"{path}: not a readable WAV file ({_one_line(exc)})") from None
     if rate is not None and abs(rate - sr) > 1e-6 * sr:
         raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the WAV header says {sr} Hz")
     if data.shape[0] == 0:
         raise ParameterError(f"{path}: the WAV file holds no samples")
     return EmgRecording(data, tuple(f"channel {i + 1}" for i in range(data.shape[1])), float(sr), 0.0, str(path))
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return (text[:160] + "...") if len(text) > 160 else text or type(exc).__name__
 
 
 def _mat_v73(path: Path) -> bool:
@@ -212,8 +217,8 @@ def _read_mat(path: Path, rate):
 
         try:
             raw = scipy.io.loadmat(str(path), squeeze_me=True, chars_as_strings=True)
-        except (ValueError, TypeError, OSError, NotImplementedError) as exc:
-            raise ParameterError(f"{path}: not a readable MATLAB file ({exc})") from None
+        except Exception as exc:  # any failure of scipy's MAT parser on this file means the file is bad
+            raise ParameterError(f"{path}: not a readable MATLAB file ({_one_line(exc)})") from None
         variables = {k: v for k, v in raw.items() if not k.startswith("__")}
     return _from_mat_variables(variables, path, rate)
 
@@ -224,7 +229,7 @@ def _read_mat73(path: Path) -> dict:
     except ImportError:  # pragma: no cover - h5py is a dependency
         raise ParameterError(f"{path}: MATLAB v7.3 files need h5py (pip install h5py)") from None
     out = {}
-    try:
+    try:  # any failure of HDF5 on this file (OSError, RuntimeError, KeyError ...) means the file is bad
         with h5py.File(path, "r") as f:
             for k, v in f.items():
                 if not isinstance(v, h5py.Dataset):
@@ -236,8 +241,8 @@ def _read_mat73(path: Path) -> dict:
                     out[k] = ["".join(chr(int(c)) for c in np.ravel(f[r][()])) for r in np.ravel(a)]
                 else:
                     out[k] = np.asarray(a).T  # MATLAB stores column-major
-    except OSError as exc:
-        raise ParameterError(f"{path}: not a readable MATLAB v7.3 (HDF5) file ({exc})") from None
+    except Exception as exc:
+        raise ParameterError(f"{path}: not a readable MATLAB v7.3 (HDF5) file ({_one_line(exc)})") from None
     return out
 
 
@@ -411,7 +416,7 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
         for m, ch in mapping.items():
             mu = str(m).upper()
             if mu not in MUSCLES:
-                raise ParameterError(f"channel mapping: unknown muscle {m!r}; muscles are {', '.join(MUSCLES)}")
+                raise ParameterError(f"{rec.path}: channel mapping: unknown muscle {m!r}; muscles are {', '.join(MUSCLES)}")
             lower = [c.lower() for c in rec.channels]
             if str(ch).lower() not in lower:
                 raise ParameterError(f"{rec.path}: the mapping names channel {ch!r}, which is not in the file {list(rec.channels)}")
@@ -427,8 +432,8 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
             continue
         mu = m.upper()
         if mu not in MUSCLES:
-            raise ParameterError(f"channel mapping: unknown muscle {m!r} for channel {j + 1}; muscles are {', '.join(MUSCLES)} (or - to skip)")
+            raise ParameterError(f"{rec.path}: channel mapping: unknown muscle {m!r} for channel {j + 1}; muscles are {', '.join(MUSCLES)} (or - to skip)")
         if mu in out:
-            raise ParameterError(f"channel mapping: {mu} is given twice")
+            raise ParameterError(f"{rec.path}: channel mapping: {mu} is given twice")
         out[mu] = j
     return out

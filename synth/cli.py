@@ -48,6 +48,16 @@ def _cmd_run(args) -> int:
 
     progress = False if args.no_progress else None
     src = args.input
+    if args.replay:
+        if src or args.config or args.channels or args.emg_kind or args.emg_rate:
+            raise InputError("--replay takes the whole run from run.json: give no other input")
+        cfg, act = emgrun.replay_inputs(args.replay)
+        if act is None:
+            res = output.write_run(args.output, cfg, force=args.force, progress=progress)
+        else:
+            res = emgrun.write_emg_run(args.output, cfg, act, force=args.force, progress=progress)
+        print(f"replayed {args.replay} into {args.output}")
+        return EXIT_OK
     if src is not None and Path(src).suffix.lower() == ".toml":
         if args.config:
             raise InputError("give either CONFIG.toml or --config, not both")
@@ -107,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--emg-kind", choices=("auto", "raw", "envelope"), help="treat the EMG as raw or as envelopes "
                    "(default: raw if it has negative values)")
     r.add_argument("--emg-rate", type=float, metavar="HZ", help="EMG sample rate, for files that do not state it")
+    r.add_argument("--replay", metavar="RUN.json", help="repeat the run recorded in an earlier OUT/run.json exactly")
     r.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
     r.add_argument("--force", action="store_true", help="replace an existing OUT")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")

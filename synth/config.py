@@ -218,7 +218,7 @@ def resolve(raw: dict, origin: str = "") -> dict:
     pos = raw.get("posture", {})
     for k, v in pos.items():
         if k == "parameter_set":
-            if v not in posture.PARAMETER_SETS:
+            if not isinstance(v, str) or v not in posture.PARAMETER_SETS:
                 raise InputError(f"{_where(origin, 'posture.parameter_set')} = {v!r}: choose one of {', '.join(sorted(posture.PARAMETER_SETS))}")
             cfg["posture"][k] = v
         elif k == "dt_s":

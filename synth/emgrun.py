@@ -22,14 +22,16 @@ from . import config as cfgmod
 from .exceptions import InputError, translated
 
 
-def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None):
-    """Resolve (config, recording, EmgActivation) for an EMG run; nothing is written."""
+def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None, raw=None,
+                origin=""):
+    """Resolve (config, recording, EmgActivation) for an EMG run; nothing is written.
+
+    ``raw`` (a configuration mapping, e.g. from run.json) may stand in for ``config_path``."""
     bundled = emg_path is None
     emg_path = Path(emg_path) if emg_path is not None else corpora.HIHIHI_EMG
-    if config_path is None and bundled:
+    if config_path is None and bundled and raw is None:
         config_path = corpora.HIHIHI_CONFIG
-    raw = {}
-    origin = ""
+    raw = dict(raw or {})
     if config_path is not None:
         config_path = Path(config_path)
         try:
@@ -83,6 +85,39 @@ def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None
     return cfg, rec, act
 
 
+def replay_inputs(run_json) -> tuple:
+    """(config, activation or None) to repeat the run recorded in ``run_json`` exactly."""
+    import json
+
+    path = Path(run_json)
+    try:
+        prov = json.loads(path.read_text(encoding="utf-8"))
+        cfg = prov["config"]
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, ValueError, KeyError, TypeError):
+        raise InputError(f"{path}: not a run.json written by synth run (no 'config')") from None
+    if not isinstance(cfg, dict):
+        raise InputError(f"{path}: 'config' is not a table")
+    if "emg" not in cfg or "file" not in cfg.get("emg", {}):
+        return cfgmod.resolve(cfg, str(path)), None
+    emg = dict(cfg["emg"])
+    emg_file = Path(emg.pop("file"))
+    bundled = emg.pop("bundled_reconstruction", False)
+    want = prov.get("emg_input", {}).get("sha256")
+    if not emg_file.exists():
+        raise InputError(f"{path}: the EMG file of the run, {emg_file}, is not there")
+    if want and hashlib.sha256(emg_file.read_bytes()).hexdigest() != want:
+        raise InputError(f"{path}: the EMG file {emg_file} has changed since the run (sha256 differs)")
+    raw = {k: v for k, v in cfg.items() if k not in ("emg", "activation")}  # the EMG sets the activations
+    raw["emg"] = emg
+    if "channel" in raw.get("lungs", {}):
+        raw["lungs"] = {k: v for k, v in raw["lungs"].items() if k != "pressure_Pa"}
+    c, _, act = load_inputs(emg_file, raw=raw, origin=str(path))
+    c["emg"]["bundled_reconstruction"] = bundled
+    return c, act
+
+
 def activation_table(act) -> posture.Activation:
     t = act.t_s - act.t_s[0]
     return posture.Activation.from_arrays(t, **act.activation)
@@ -91,12 +126,19 @@ def activation_table(act) -> posture.Activation:
 def run(out, emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None, force=False,
         progress=None, echo=print) -> dict:
     """Write an EMG-driven run to OUT (see the module docstring)."""
-    from . import output
-
     cfg, rec, act = load_inputs(emg_path, config_path, channels=channels, emg_kind=emg_kind, emg_rate=emg_rate)
     for line in act.log:
         echo(line)
+    return write_emg_run(out, cfg, act, rec=rec, force=force, progress=progress)
+
+
+def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None) -> dict:
+    from . import output
+
     digest = hashlib.sha256(Path(cfg["emg"]["file"]).read_bytes()).hexdigest()
+    if rec is None:
+        with translated():
+            rec = corpora.read_emg(cfg["emg"]["file"], sample_rate_Hz=cfg["emg"].get("sample_rate_Hz"))
     t_rel = act.t_s - act.t_s[0]
 
     def extra_files(tmp: Path):
@@ -109,7 +151,7 @@ def run(out, emg_path=None, config_path=None, *, channels=None, emg_kind=None, e
         (tmp / "emg_log.txt").write_text("\n".join(act.log) + "\n", encoding="utf-8")
 
     title = "EMG: " + Path(cfg["emg"]["file"]).name
-    if cfg["emg"]["bundled_reconstruction"]:
+    if cfg["emg"].get("bundled_reconstruction"):
         title += " (RECONSTRUCTED from TH2007 Fig. 6, not a recording)"
     fig_extra = {"envelopes": {m: (t_rel, e) for m, e in act.envelope.items()}, "title": title}
     res = output.write_run(

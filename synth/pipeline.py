@@ -18,6 +18,7 @@ from scipy import signal as sps
 import glottis
 import glottis.kernels as GK
 import posture
+import posture.kernels
 import tract
 import tract.kernels as TK
 
@@ -179,9 +180,11 @@ def _drive(track: posture.PostureTrack, model: Model) -> np.ndarray:
 
 
 @translating
-def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BLOCK_S) -> dict:
-    """Synthesize the whole run into ``sink``; returns a summary (the posture track decimated to
-    1 kHz and timing).  Raises SimulationDiverged with the time and quantity on a blow-up."""
+def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BLOCK_S,
+        keep_posture: bool = False) -> dict:
+    """Synthesize the whole run into ``sink``; returns a summary (timing, and with
+    ``keep_posture`` the posture state decimated to 1 kHz).  Memory stays bounded: only one
+    block is held at a time.  Raises SimulationDiverged with the time and quantity on a blow-up."""
     import time
 
     sr = model.sr_Hz
@@ -267,8 +270,9 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
             for j, m in enumerate(posture.MUSCLES):
                 block[f"activation_{m}"] = acts[:, j]
             sink.write(i0, block)
-            post_t.append(track.t_s[:-1:decim])
-            post_rows.append(track.state[:-1:decim])
+            if keep_posture:
+                post_t.append(track.t_s[:-1:decim])
+                post_rows.append(track.state[:-1:decim])
             c3 = time.perf_counter()
             timing["posture_s"] += c1 - c0
             timing["audio_s"] += c2 - c1
@@ -277,8 +281,8 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
             i0 = i1
             k += 1
     return {
-        "posture_t_s": np.concatenate(post_t),
-        "posture_state": np.concatenate(post_rows),
+        "posture_t_s": np.concatenate(post_t) if post_t else np.zeros(0),
+        "posture_state": np.concatenate(post_rows) if post_rows else np.zeros((0, posture.kernels.N_STATE)),
         "timing": timing,
     }
 
@@ -302,6 +306,6 @@ def synthesize(cfg: dict, *, activation: posture.Activation | None = None, progr
     """Run a (resolved) configuration in memory.  See :func:`synth.config.resolve`."""
     model = build_model(cfg, activation)
     sink = MemorySink(model.n_samples)
-    summary = run(model, sink, progress=progress)
+    summary = run(model, sink, progress=progress, keep_posture=True)
     return SynthesisResult(model.sr_Hz, sink.arrays, model, summary["posture_t_s"], summary["posture_state"],
                            summary["timing"])  # fmt: skip
