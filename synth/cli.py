@@ -75,6 +75,22 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _cmd_compare(args) -> int:
+    from . import compare
+
+    res = compare.write_compare(args.output, args.simulated, args.recorded, warp=args.warp, force=args.force)
+    on = ", ".join(f"{d * 1e3:+.0f}" for d in res["onset_differences_s"])
+    off = ", ".join(f"{d * 1e3:+.0f}" for d in res["offset_differences_s"])
+    rmse = res["f0_rmse_cents"]
+    print(f"lag {res['lag_s'] * 1e3:.1f} ms; voiced intervals: {len(res['simulated']['voiced_intervals_s'])} simulated, "
+          f"{len(res['recorded']['voiced_intervals_s'])} recorded; onset differences (ms) [{on}]; "
+          f"offset differences (ms) [{off}]; F0 RMSE {'n/a' if rmse is None else f'{rmse:.0f} cents'}; "
+          f"intensity r {res['intensity_correlation']:.2f}; LSD {res['log_spectral_distance_dB']:.1f} dB; "
+          f"voicing agreement {res['voicing_agreement']:.2f}")  # fmt: skip
+    print(f"wrote {args.output}/compare.json, compare.png, simulated.TextGrid, recorded.TextGrid")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -122,6 +138,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace an existing OUT")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser(
+        "compare",
+        help="compare a simulated and a recorded microphone signal (voicing, F0, intensity, spectra)",
+        description="Align SIMULATED (a WAV, or a synth run output folder) with RECORDED (a WAV, any rate, mono "
+        "or stereo) and measure voice onsets and offsets, F0, intensity and spectra with Praat (parselmouth). "
+        "Writes OUT/compare.json, OUT/compare.png and a Praat TextGrid per side.",
+    )
+    c.add_argument("simulated", metavar="SIMULATED", help="WAV file or synth run output folder")
+    c.add_argument("recorded", metavar="RECORDED", help="WAV file")
+    c.add_argument("--warp", action="store_true", help="align frame by frame by dynamic time warping")
+    c.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
+    c.add_argument("--force", action="store_true", help="replace an existing OUT")
+    c.set_defaults(func=_cmd_compare)
     return parser
 
 

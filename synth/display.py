@@ -181,3 +181,56 @@ def plot_run(signals, model, path, extra=None):
     axes[3].set_xlabel("time (s)")
     axes[-1].set_xlabel("time (s)")
     return save(fig, path, dpi=110)
+
+
+# ----------------------------------------------------------------------------------------------
+# comparison
+# ----------------------------------------------------------------------------------------------
+def plot_compare(sim, rec, res, path):
+    """Simulated (left) and recorded (right): waveform, spectrogram, F0, intensity, voiced
+    intervals shaded; bottom: F0 and intensity overlaid on the recorded time axis after alignment."""
+    fig = _figure(12.0, 10.0)
+    gs = fig.add_gridspec(5, 2, height_ratios=[1, 1.3, 1, 1, 1.2])
+    lag = res["lag_s"]
+    for col, (side, label) in enumerate(((sim, "simulated"), (rec, "recorded"))):
+        t = np.arange(side.x.size) / side.sr_Hz
+        ax0 = fig.add_subplot(gs[0, col])
+        ax0.plot(*_envelope(t, side.x / (np.max(np.abs(side.x)) or 1.0)), "k", lw=0.4)
+        ax0.set_title(f"{label}: {side.name}", fontsize=8)
+        ax0.set_ylabel("waveform")
+        ax1 = fig.add_subplot(gs[1, col], sharex=ax0)
+        nper = int(0.02 * side.sr_Hz)
+        ax1.specgram(side.x, NFFT=nper, Fs=side.sr_Hz, noverlap=nper // 2, cmap="Greys", scale="dB")
+        ax1.set_ylim(0, min(5000, side.sr_Hz / 2))
+        ax1.set_ylabel("Hz")
+        ax2 = fig.add_subplot(gs[2, col], sharex=ax0)
+        f0 = np.where(side.f0_Hz > 0, side.f0_Hz, np.nan)
+        ax2.plot(side.frame_t_s, f0, "b.", ms=1.5)
+        ax2.set_ylabel("F0 (Hz)")
+        ax3 = fig.add_subplot(gs[3, col], sharex=ax0)
+        ax3.plot(side.intensity_t_s, side.intensity_dB, "r", lw=0.8)
+        ax3.set_ylabel("intensity (dB)")
+        for ax in (ax0, ax1, ax2, ax3):
+            for a, b in side.voiced_intervals_s:
+                ax.axvspan(a, b, color="tab:green", alpha=0.12, lw=0)
+                ax.axvline(a, color="tab:green", lw=0.8)
+                ax.axvline(b, color="tab:red", lw=0.8)
+        ax3.set_xlabel("time (s), own axis")
+    ax = fig.add_subplot(gs[4, :])
+    ax.plot(rec.frame_t_s, np.where(rec.f0_Hz > 0, rec.f0_Hz, np.nan), ".", ms=2, color="k", label="recorded F0")
+    ax.plot(sim.frame_t_s + lag, np.where(sim.f0_Hz > 0, sim.f0_Hz, np.nan), ".", ms=2, color="tab:blue",
+            label=f"simulated F0 (shifted by lag {lag * 1e3:.1f} ms)")  # fmt: skip
+    ax.set_ylabel("F0 (Hz)")
+    ax.set_xlabel("time on the recorded axis (s)")
+    axb = ax.twinx()
+    axb.plot(rec.intensity_t_s, rec.intensity_dB, color="0.5", lw=0.7)
+    axb.plot(sim.intensity_t_s + lag, sim.intensity_dB, color="tab:cyan", lw=0.7)
+    axb.set_ylabel("intensity (dB)")
+    ax.legend(fontsize=7, loc="upper left")
+    rmse = res["f0_rmse_cents"]
+    ax.set_title(
+        f"voicing agreement {res['voicing_agreement']:.2f}; F0 RMSE {rmse:.0f} cents; intensity r = "
+        f"{res['intensity_correlation']:.2f}; LSD {res['log_spectral_distance_dB']:.1f} dB"
+        if rmse is not None else f"voicing agreement {res['voicing_agreement']:.2f}", fontsize=9,
+    )  # fmt: skip
+    return save(fig, path, dpi=110)
