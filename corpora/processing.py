@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal as sps
 
 from .emg import MUSCLES, EmgRecording, assign_channels
 from .errors import ParameterError
@@ -77,6 +76,7 @@ def _per_muscle(value, name, lo, hi, unit):
 
 def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=(30.0, 1000.0), lowpass_Hz: float = 10.0) -> np.ndarray:
     """Band-pass, rectify and low-pass one raw EMG channel (zero phase), floored at 0."""
+    from scipy import signal as sps  # imported here: scipy.signal takes half a second to import
     lo, hi = bandpass_Hz
     hi = min(hi, 0.45 * sr_Hz)
     y = np.asarray(x, dtype=np.float64)

@@ -302,7 +302,7 @@ def _interp_row(t, act_t, act_v, j, out):
     return j
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def integrate(y, t0_s, dt_s, n_steps, act_t, act_v, scal, tis, out):
     """Fixed-step classical RK4 (TH2007 "Solution of the combined differential equations").
 
@@ -347,7 +347,7 @@ def integrate(y, t0_s, dt_s, n_steps, act_t, act_v, scal, tis, out):
     return STATUS_OK, n_steps
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def derive(states, scal, tis, out):
     """Derived quantities for each row of states (n, 22) into out (n, N_DERIVED).
 

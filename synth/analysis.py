@@ -78,3 +78,74 @@ def peaks(t_s, x, *, min_separation_s: float = 0.15, min_height: float | None = 
     dt = float(np.median(np.diff(t_s)))
     idx, _ = find_peaks(np.asarray(x), distance=max(1, int(min_separation_s / dt)), height=min_height)
     return t_s[idx], np.asarray(x)[idx]
+
+
+# ----------------------------------------------------------------------------------------------
+# measures of one run (the sweep table)
+# ----------------------------------------------------------------------------------------------
+P_REF_PA = 20e-6
+
+
+def acoustic_onset_s(t_s, p_out_Pa, *, window_s: float = 0.01, threshold_dB: float = -30.0) -> float:
+    """First time the 10 ms RMS of the radiated pressure comes within ``threshold_dB`` of its
+    maximum (the acoustic onset of the utterance, /h/ noise included)."""
+    t_s = np.asarray(t_s)
+    sr = 1.0 / float(t_s[1] - t_s[0])
+    n = max(1, int(window_s * sr))
+    m = (np.asarray(p_out_Pa)[: (len(p_out_Pa) // n) * n] ** 2).reshape(-1, n).mean(axis=1)
+    if not np.any(m > 0):
+        return float("nan")
+    k = int(np.argmax(10 * np.log10(m / m.max() + 1e-300) >= threshold_dB))
+    return float(t_s[k * n])
+
+
+def contact_quotient(t_s, contact_m2, stretch: VoicedStretch) -> float:
+    """Fraction of the time in contact between the stretch's first and last contact episodes."""
+    t_s = np.asarray(t_s)
+    sel = (t_s >= stretch.onset_s) & (t_s <= stretch.offset_s)
+    return float(np.mean(np.asarray(contact_m2)[sel] > 0)) if sel.any() else float("nan")
+
+
+def run_measures(signals: dict, *, pca_peaks_s=(), adductor_peaks_s=(), max_syllables: int = 8) -> dict:
+    """The measures of one run, from its own signals (see synth.experiments).
+
+    Per syllable k (voiced stretch, 1-based): onset_k_s, offset_k_s; onset relative to the
+    preceding TA/LCA peak and to the acoustic onset; offset relative to the nearest PCA peak;
+    devoiced_k_s (the interval after stretch k).  Per run: F0, SPL at the microphone over voiced
+    stretches, maximum glottal angle and area, contact quotient, peak flow, maximum flow
+    declination rate (max of -dU/dt), and whether phonation happened at all.
+    """
+    t = np.asarray(signals["t_s"])
+    st = voiced_stretches(t, signals["contact_area_m2"])
+    out = {"phonation": bool(st), "n_voiced": len(st)}
+    ac = acoustic_onset_s(t, signals["p_out_Pa"])
+    out["acoustic_onset_s"] = ac
+    pca = np.asarray(pca_peaks_s, dtype=float)
+    add = np.asarray(adductor_peaks_s, dtype=float)
+    devoiced = devoiced_intervals(st)
+    for k in range(max_syllables):
+        s = st[k] if k < len(st) else None
+        n = k + 1
+        out[f"onset_{n}_s"] = s.onset_s if s else float("nan")
+        out[f"offset_{n}_s"] = s.offset_s if s else float("nan")
+        out[f"onset_{n}_from_acoustic_s"] = s.onset_s - ac if s else float("nan")
+        before = add[add < s.onset_s] if s else np.zeros(0)
+        out[f"onset_{n}_from_adductor_peak_s"] = s.onset_s - before.max() if s and before.size else float("nan")
+        out[f"offset_{n}_from_pca_peak_s"] = (s.offset_s - pca[np.argmin(np.abs(pca - s.offset_s))]
+                                               if s and pca.size else float("nan"))  # fmt: skip
+        out[f"devoiced_{n}_s"] = devoiced[k][1] - devoiced[k][0] if k < len(devoiced) else float("nan")
+    voiced = np.zeros(t.shape, dtype=bool)
+    for s in st:
+        voiced |= (t >= s.onset_s) & (t <= s.offset_s)
+    p = np.asarray(signals["p_out_Pa"])
+    out["f0_Hz"] = float(np.average([s.f0_Hz for s in st], weights=[s.n_cycles for s in st])) if st else float("nan")
+    out["spl_dB"] = float(10 * np.log10(np.mean(p[voiced] ** 2) / P_REF_PA**2)) if voiced.any() else float("nan")
+    out["max_glottal_angle_deg"] = float(np.max(signals["glottal_angle_deg"]))
+    out["max_glottal_area_m2"] = float(np.max(signals["glottal_area_m2"]))
+    cqs = [contact_quotient(t, signals["contact_area_m2"], s) for s in st]
+    out["contact_quotient"] = float(np.mean(cqs)) if cqs else float("nan")
+    u = np.asarray(signals["flow_m3_s"])
+    du = np.asarray(signals["dflow_m3_s2"])
+    out["peak_flow_m3_s"] = float(np.max(u[voiced])) if voiced.any() else float(np.max(u))
+    out["mfdr_m3_s2"] = float(-np.min(du[voiced])) if voiced.any() else float("nan")
+    return out

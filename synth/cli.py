@@ -91,6 +91,18 @@ def _cmd_compare(args) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args) -> int:
+    from . import experiments
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: need at least 1")
+    res = experiments.run_sweep(args.experiment, args.output, workers=args.workers, scheduler=args.scheduler,
+                                force=args.force, progress=False if args.no_progress else None,
+                                echo=lambda line: print(line, file=sys.stderr))  # fmt: skip
+    print(f"{res['runs']} runs ({res['failed']} failed) in {res['table']}; plots in {args.output}/measures_vs_factors.png")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -152,6 +164,21 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
     c.add_argument("--force", action="store_true", help="replace an existing OUT")
     c.set_defaults(func=_cmd_compare)
+
+    w = sub.add_parser(
+        "sweep",
+        help="run an experiment (factors varied over a base run) on Dask, locally or on a cluster",
+        description="Run every run of EXPERIMENT.toml (see synth.experiments) on Dask and write OUT/results.csv "
+        "(one row per run, written as runs finish; a sweep started again runs only what is missing) and "
+        "OUT/measures_vs_factors.png.",
+    )
+    w.add_argument("experiment", metavar="EXPERIMENT.toml")
+    w.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (resumed if it holds this experiment)")
+    w.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    w.add_argument("--force", action="store_true", help="replace an OUT that holds another experiment")
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
+    w.set_defaults(func=_cmd_sweep)
     return parser
 
 

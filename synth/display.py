@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 MUSCLE_COLOURS = {"PCA": "tab:red", "CT": "tab:orange", "TA": "tab:blue", "LCA": "tab:green", "IA": "tab:purple"}
 
 
-def _figure(w: float, h: float) -> Figure:
-    fig = Figure(figsize=(w, h), constrained_layout=True)
+def _figure(w: float, h: float, constrained: bool = True) -> Figure:
+    fig = Figure(figsize=(w, h), constrained_layout=constrained)
     FigureCanvasAgg(fig)
     return fig
 
@@ -234,3 +235,67 @@ def plot_compare(sim, rec, res, path):
         if rmse is not None else f"voicing agreement {res['voicing_agreement']:.2f}", fontsize=9,
     )  # fmt: skip
     return save(fig, path, dpi=110)
+
+
+# ----------------------------------------------------------------------------------------------
+# sweeps
+# ----------------------------------------------------------------------------------------------
+SWEEP_MEASURES = (
+    ("mean onset after TA/LCA peak (ms)", "onset_{}_from_adductor_peak_s", 1e3),
+    ("mean offset from PCA peak (ms)", "offset_{}_from_pca_peak_s", 1e3),
+    ("mean devoiced interval (ms)", "devoiced_{}_s", 1e3),
+    ("first onset from acoustic onset (ms)", "onset_1_from_acoustic_s", 1e3),
+    ("voiced stretches", "n_voiced", 1.0),
+    ("F0 (Hz)", "f0_Hz", 1.0),
+    ("SPL at the microphone (dB)", "spl_dB", 1.0),
+    ("max glottal angle (deg)", "max_glottal_angle_deg", 1.0),
+    ("contact quotient", "contact_quotient", 1.0),
+    ("peak flow (L/s)", "peak_flow_m3_s", 1e3),
+    ("MFDR (L/s^2)", "mfdr_m3_s2", 1e3),
+)
+
+
+def plot_sweep(table, exp, out) -> Path:
+    """Each measure against each factor (one panel per pair), from results.csv."""
+    import csv
+
+    with open(table, newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    factors = sorted(exp["factors"])
+    ms = exp["measures"]["max_syllables"]
+
+    def value(r, key, scale):
+        if "{}" in key:
+            vals = [float(r[key.format(k)]) for k in range(1, ms + 1) if r.get(key.format(k), "") not in ("",)]
+            return np.mean(vals) * scale if vals else np.nan
+        v = r.get(key, "")
+        return float(v) * scale if v not in ("", "true", "false") else (1.0 if v == "true" else np.nan)
+
+    fig = _figure(3.2 * len(factors) + 1, 2.0 * len(SWEEP_MEASURES), constrained=False)  # fast for many axes
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.03, wspace=0.3, hspace=0.35)
+    axs = np.atleast_2d(fig.subplots(len(SWEEP_MEASURES), len(factors), squeeze=False, sharex="col", sharey="row"))
+    for j, fac in enumerate(factors):
+        raw = [r[f"factor:{fac}"] for r in rows]
+        try:
+            x = np.array([float(v) for v in raw])
+            ticks = None
+        except ValueError:
+            levels = sorted(set(raw))
+            x = np.array([levels.index(v) for v in raw], dtype=float)
+            ticks = levels
+        for i, (label, key, scale) in enumerate(SWEEP_MEASURES):
+            ax = axs[i, j]
+            y = np.array([value(r, key, scale) for r in rows])
+            ax.plot(x, y, "o", ms=3, alpha=0.7)
+            ax.yaxis.set_major_locator(MaxNLocator(3))
+            if ticks is not None:
+                ax.set_xticks(range(len(ticks)), ticks)
+            else:
+                ax.xaxis.set_major_locator(MaxNLocator(4))
+            if j == 0:
+                ax.set_ylabel(label, fontsize=7)
+            if i == len(SWEEP_MEASURES) - 1:
+                ax.set_xlabel(fac)
+            ax.tick_params(labelsize=7, labelbottom=i == len(SWEEP_MEASURES) - 1, labelleft=j == 0)
+    fig.suptitle(f"{len(rows)} runs: each measure against each factor")
+    return save(fig, Path(out) / "measures_vs_factors.png", dpi=72)

@@ -47,7 +47,7 @@ STATUS_FLOW = 2
 STATUS_TRACT = 3
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
               sup_area, sup_refl, sup_alpha, sup_out, sup_in,
               sub_area, sub_refl, sub_alpha, sub_out, sub_in,

@@ -1,0 +1,368 @@
+"""Experiments: many runs of one base case with factors varied, on Dask.
+
+An experiment file (TOML)::
+
+    [base]
+    emg = "bundled"            # the bundled |hi-hi-hi|, or a path to an EMG file
+    # config = "run.toml"      # an EMG file's configuration, or a config-only run (no emg key)
+
+    [design]
+    type = "grid"              # every combination; or "random": n runs drawn with a seed
+    n = 20                     # random designs only
+    seed = 1
+
+    [factors]                  # each a list of levels (random: a list to draw from, or {min, max})
+    "shift_s.PCA" = [-0.04, 0.0, 0.04]     # time shift of a muscle's activation (s; + = later)
+    "gain.TA" = [0.8, 1.0]                 # gain on a muscle's activation
+    "hold.IA" = [0.2, 0.35]                # constant activation of a muscle not recorded
+    "lungs.scale" = [0.8, 1.0, 1.2]        # multiplies the lung-pressure breakpoints
+    "lungs.pressure_Pa" = [800, 1200]      # or sets a constant lung pressure (Pa)
+    vowel = ["i", "aa"]
+    "glottis.rest_length_m" = [0.010, 0.012]   # any glottis or tract constant, posture.parameter_set
+
+    [measures]
+    max_syllables = 8          # columns for up to this many syllables
+
+Each run's measures come from its own signals (:func:`synth.analysis.run_measures`).  The table
+``OUT/results.csv`` gains a row as each run finishes; a sweep started again on the same OUT runs
+only the runs that are missing, and at the end the table is rewritten in run order, so the same
+experiment and seed always give the same table, byte for byte.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import itertools
+import json
+import math
+import os
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import InputError, SynthError
+
+FACTOR_PREFIXES = ("shift_s.", "gain.", "hold.", "glottis.", "tract.")
+FACTOR_NAMES = ("lungs.scale", "lungs.pressure_Pa", "vowel", "posture.parameter_set", "duration_s", "seed")
+
+
+def load_experiment(path) -> dict:
+    """Read and validate an experiment file; every error names the key."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such experiment file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    return validate(raw, path)
+
+
+def validate(raw: dict, path) -> dict:
+    for k in raw:
+        if k not in ("base", "design", "factors", "measures", "description"):
+            raise InputError(f"{path}: {k}: unknown section; allowed: base, design, factors, measures, description")
+    base = dict(raw.get("base", {}))
+    for k in base:
+        if k not in ("emg", "config", "channels", "duration_s"):
+            raise InputError(f"{path}: base.{k}: unknown key; allowed: channels, config, duration_s, emg")
+    here = path.parent
+    if "emg" in base and base["emg"] != "bundled":
+        base["emg"] = str((here / base["emg"]).resolve())
+        if not Path(base["emg"]).exists():
+            raise InputError(f"{path}: base.emg: {base['emg']} does not exist")
+    if "config" in base:
+        base["config"] = str((here / base["config"]).resolve())
+        if not Path(base["config"]).exists():
+            raise InputError(f"{path}: base.config: {base['config']} does not exist")
+    if "emg" not in base and "config" not in base:
+        raise InputError(f"{path}: [base] needs emg (a file, or \"bundled\") or config")
+    design = dict(raw.get("design", {"type": "grid"}))
+    for k in design:
+        if k not in ("type", "n", "seed"):
+            raise InputError(f"{path}: design.{k}: unknown key; allowed: n, seed, type")
+    if design.get("type", "grid") not in ("grid", "random"):
+        raise InputError(f"{path}: design.type = {design.get('type')!r}: choose grid or random")
+    design.setdefault("type", "grid")
+    design.setdefault("seed", 1)
+    if design["type"] == "random":
+        n = design.get("n")
+        if not isinstance(n, int) or not 1 <= n <= 100000:
+            raise InputError(f"{path}: design.n = {n!r}: a random design needs a whole number of runs in [1, 100000]")
+    factors = raw.get("factors", {})
+    if not isinstance(factors, dict) or not factors:
+        raise InputError(f"{path}: [factors] must give at least one factor")
+    for name, levels in factors.items():
+        if not (name in FACTOR_NAMES or name.startswith(FACTOR_PREFIXES) or name.startswith("posture.")):
+            raise InputError(f"{path}: factors.{name}: unknown factor; use {', '.join(FACTOR_NAMES)} or "
+                             f"{', '.join(p + 'NAME' for p in FACTOR_PREFIXES)}")  # fmt: skip
+        if name.startswith(("shift_s.", "gain.", "hold.")) and name.split(".", 1)[1].upper() not in (
+                "CT", "TA", "LCA", "PCA", "IA"):  # fmt: skip
+            raise InputError(f"{path}: factors.{name}: unknown muscle {name.split('.', 1)[1]!r}")
+        ok_list = isinstance(levels, list) and levels
+        ok_range = (design["type"] == "random" and isinstance(levels, dict) and set(levels) == {"min", "max"}
+                    and all(isinstance(levels[k], (int, float)) for k in ("min", "max")) and levels["min"] < levels["max"])
+        if not (ok_list or ok_range):
+            raise InputError(f"{path}: factors.{name} = {levels!r}: give a list of levels"
+                             f"{' (or {min, max} in a random design)' if design['type'] == 'random' else ''}")
+    measures = dict(raw.get("measures", {}))
+    ms = measures.get("max_syllables", 8)
+    if not isinstance(ms, int) or not 1 <= ms <= 64:
+        raise InputError(f"{path}: measures.max_syllables = {ms!r}: a whole number in [1, 64]")
+    exp = {"base": base, "design": design, "factors": factors, "measures": {"max_syllables": ms},
+           "description": raw.get("description", "")}  # fmt: skip
+    runs = design_runs(exp)
+    for r in runs[:1] + runs[-1:]:  # the extremes of the design must make valid runs
+        build_run(exp, r["factors"], validate_only=True, origin=str(path))
+    return exp
+
+
+def design_runs(exp: dict) -> list:
+    """[{run_id, factors}] in a fixed order (grid: itertools.product; random: seeded draws)."""
+    names = sorted(exp["factors"])
+    if exp["design"]["type"] == "grid":
+        combos = itertools.product(*[exp["factors"][n] for n in names])
+        return [{"run_id": i, "factors": dict(zip(names, c))} for i, c in enumerate(combos)]
+    rng = np.random.default_rng(exp["design"]["seed"])
+    runs = []
+    for i in range(exp["design"]["n"]):
+        f = {}
+        for n in names:
+            lv = exp["factors"][n]
+            if isinstance(lv, dict):
+                f[n] = float(rng.uniform(lv["min"], lv["max"]))
+            else:
+                f[n] = lv[int(rng.integers(0, len(lv)))]
+        runs.append({"run_id": i, "factors": f})
+    return runs
+
+
+def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: str = "experiment"):
+    """(config, activation or None, EMG peaks) of one run of the experiment."""
+    from . import config as cfgmod
+    from . import emgrun
+
+    base = exp["base"]
+    raw = {}
+    if "config" in base:
+        raw = tomllib.loads(Path(base["config"]).read_text(encoding="utf-8"))
+    elif base.get("emg") == "bundled":
+        import corpora
+
+        raw = tomllib.loads(corpora.HIHIHI_CONFIG.read_text(encoding="utf-8"))
+    raw = copy.deepcopy(raw)
+    if "duration_s" in base:
+        raw["duration_s"] = base["duration_s"]
+    emg = raw.setdefault("emg", {}) if "emg" in base else None
+    for name, value in factors.items():
+        head, _, tail = name.partition(".")
+        if name == "lungs.scale":
+            lungs = raw.setdefault("lungs", {})
+            p = lungs.get("pressure_Pa", cfgmod.DEFAULTS["lungs"]["pressure_Pa"])
+            lungs["pressure_Pa"] = [[t, v * value] for t, v in p] if isinstance(p, list) else p * value
+        elif name == "lungs.pressure_Pa":
+            raw.setdefault("lungs", {})["pressure_Pa"] = value
+        elif head in ("shift_s", "gain", "hold"):
+            m = tail.upper()
+            if emg is not None:
+                emg.setdefault({"shift_s": "delay_s", "gain": "gain", "hold": "hold"}[head], {})[m] = value
+            elif head == "hold":
+                raw.setdefault("activation", {})[m] = value
+            else:
+                raise InputError(f"{origin}: factors.{name}: time shifts and gains need an EMG base")
+        elif head in ("glottis", "tract", "posture"):
+            raw.setdefault(head, {})[tail] = value
+        else:
+            raw[name] = value
+    if emg is not None and validate_only:  # the keys and values, without reading the EMG
+        check = {k: v for k, v in raw.items() if k != "activation"}
+        check.setdefault("duration_s", 1.0)
+        return cfgmod.resolve(check, origin), None, None
+    if emg is not None:
+        emg_path = None if base["emg"] == "bundled" else base["emg"]
+        cfg, rec, act = emgrun.load_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
+        from . import analysis
+
+        t = act.t_s - act.t_s[0]
+        peaks = {
+            "pca": analysis.peaks(t, act.activation["PCA"], min_height=0.3)[0] if "PCA" in act.envelope else [],
+            "adductor": np.sort(np.concatenate([analysis.peaks(t, act.activation[m], min_height=0.3)[0]
+                                                for m in ("TA", "LCA") if m in act.envelope] or [np.zeros(0)])),
+        }  # fmt: skip
+        return cfg, emgrun.activation_table(act), peaks
+    cfg = cfgmod.resolve(raw, origin)
+    return cfg, None, {"pca": [], "adductor": []}
+
+
+def run_one(exp: dict, run: dict) -> dict:
+    """One run of the sweep, on a worker: the row of the results table (never raises)."""
+    from . import analysis, pipeline
+
+    row = {"run_id": run["run_id"], **{f"factor:{k}": v for k, v in run["factors"].items()}}
+    try:
+        cfg, act, peaks = build_run(exp, run["factors"], origin=f"run {run['run_id']}")
+        res = pipeline.synthesize(cfg, activation=act)
+        row.update(analysis.run_measures(res.signals, pca_peaks_s=peaks["pca"], adductor_peaks_s=peaks["adductor"],
+                                         max_syllables=exp["measures"]["max_syllables"]))  # fmt: skip
+        row["status"] = "ok"
+    except SynthError as exc:
+        row["status"] = f"error: {exc}"
+    except Exception as exc:  # a bug must not take the sweep down; it is recorded with its type
+        row["status"] = f"error: {type(exc).__name__}: {exc}"
+    return row
+
+
+def columns(exp: dict) -> list:
+    from . import analysis
+
+    dummy = {"t_s": np.arange(10) / 1e3, "contact_area_m2": np.zeros(10), "p_out_Pa": np.ones(10),
+             "glottal_angle_deg": np.zeros(10), "glottal_area_m2": np.zeros(10), "flow_m3_s": np.zeros(10),
+             "dflow_m3_s2": np.zeros(10)}  # fmt: skip
+    measures = list(analysis.run_measures(dummy, max_syllables=exp["measures"]["max_syllables"]))
+    return ["run_id"] + [f"factor:{k}" for k in sorted(exp["factors"])] + measures + ["status"]
+
+
+def _fmt(v):
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return "" if math.isnan(v) else repr(float(v))
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return str(v)
+
+
+def experiment_digest(exp: dict) -> str:
+    return hashlib.sha256(json.dumps(exp, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def run_sweep(exp_path, out, *, workers: int | None = None, scheduler: str | None = None, force: bool = False,
+              progress: bool | None = None, echo=print) -> dict:
+    """``synth sweep``: run every missing run of the experiment on Dask; results.csv and plots."""
+    import threading
+
+    client_box = _client(workers, scheduler)
+    starter = threading.Thread(target=client_box.start, daemon=True)  # start Dask while we validate
+    starter.start()
+    try:
+        return _run_sweep(exp_path, out, client_box, starter, force=force, progress=progress, echo=echo)
+    finally:
+        starter.join()
+        client_box.stop()
+
+
+def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> dict:
+    from .io import write_json
+    from .progress import Progress
+    from .provenance import provenance
+
+    exp = load_experiment(exp_path)
+    out = Path(out)
+    digest = experiment_digest(exp)
+    table = out / "results.csv"
+    stamp = out / "experiment.json"
+    if out.exists() and any(out.iterdir()):
+        same = stamp.exists() and json.loads(stamp.read_text()).get("digest") == digest
+        if not same and not force:
+            raise InputError(f"output folder {out} holds another result; pass --force to replace it")
+        if not same and force:
+            import shutil
+
+            shutil.rmtree(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"output folder {out}: cannot create ({exc.strerror})") from None
+    write_json(stamp, {"digest": digest, "experiment": exp, "source": str(exp_path),
+                       "provenance": provenance({"command": "sweep"}, seed=exp["design"]["seed"])})  # fmt: skip
+    cols = columns(exp)
+    done = {}
+    if table.exists():  # resume: keep the complete rows (a killed sweep may leave half a line)
+        with open(table, newline="", encoding="utf-8") as f:
+            for r in csv.DictReader(f):
+                if r.get("status") and None not in r and r.get("run_id", "").isdigit():
+                    done[int(r["run_id"])] = r
+        _write_table(table, cols, done)
+    runs = [r for r in design_runs(exp) if r["run_id"] not in done]
+    echo(f"{len(done)} runs already in {table}; {len(runs)} to run")
+    new_file = not table.exists()
+    with open(table, "a", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        if new_file:
+            w.writerow(cols)
+            f.flush()
+        if runs:
+            starter.join()
+            client = client_box.get()
+            with Progress(len(runs), "sweep", enabled=progress, unit="runs") as bar:
+                from distributed import as_completed
+
+                futures = [client.submit(run_one, exp, r, key=f"synth-run-{digest[:12]}-{r['run_id']}", pure=False)
+                           for r in runs]  # fmt: skip
+                for fut in as_completed(futures):
+                    row = fut.result()
+                    w.writerow([_fmt(row.get(c, "")) for c in cols])
+                    f.flush()
+                    os.fsync(f.fileno())
+                    done[row["run_id"]] = {c: _fmt(row.get(c, "")) for c in cols}
+                    bar.update(1)
+    _write_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
+    from . import display
+
+    display.plot_sweep(table, exp, out)
+    failed = sum(1 for r in done.values() if not str(r.get("status", "")).startswith("ok"))
+    return {"runs": len(done), "failed": failed, "table": str(table)}
+
+
+def _write_table(table: Path, cols, rows: dict) -> None:
+    tmp = table.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for rid in sorted(rows):
+            w.writerow([rows[rid].get(c, "") for c in cols])
+    os.replace(tmp, table)
+
+
+class _client:
+    """A Dask client: an existing scheduler, or a local cluster of worker processes, started in
+    a background thread (``start``) so that it comes up while the experiment is validated."""
+
+    def __init__(self, workers, scheduler):
+        self.workers, self.scheduler = workers, scheduler
+        self.client = self.cluster = None
+        self.error = None
+
+    def start(self):
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        try:
+            if self.scheduler:
+                self.client = Client(self.scheduler, timeout="20s")
+            else:
+                n = self.workers or max(1, (os.cpu_count() or 2))
+                # worker processes of one thread each: a run is mostly numba code, but its Python
+                # parts would serialise threads on the GIL
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.ERROR,
+                                            preload=["synth._dask_preload"])  # fmt: skip
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError) as exc:
+            self.error = InputError(f"cannot reach the Dask scheduler {self.scheduler or '(local)'}: {exc}")
+
+    def get(self):
+        if self.error is not None:
+            raise self.error
+        return self.client
+
+    def stop(self):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()

@@ -1,0 +1,171 @@
+"""Issue 6: experiments on Dask: speed-up, resumption, determinism, an external scheduler."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "voice_onset_sweep.toml"
+SYNTH = [sys.executable, "-m", "synth"]
+DASK = Path(sys.executable).parent / "dask"
+
+SMALL = """
+[base]
+emg = "bundled"
+duration_s = 0.9
+
+[design]
+type = "{type}"
+n = 6
+seed = {seed}
+
+[factors]
+"shift_s.PCA" = [-0.03, 0.0, 0.03]
+"lungs.scale" = [0.9, 1.1]
+{extra}
+
+[measures]
+max_syllables = 3
+"""
+
+
+def small(tmp_path, name="exp.toml", type="grid", seed=1, extra=""):
+    p = tmp_path / name
+    p.write_text(SMALL.format(type=type, seed=seed, extra=extra))
+    return p
+
+
+def sweep(*args, check=True):
+    r = subprocess.run([*SYNTH, "sweep", *map(str, args), "--no-progress"], capture_output=True, text=True)
+    if check:
+        assert r.returncode == 0, r.stderr[-2000:]
+    return r
+
+
+def rows(out):
+    with open(Path(out) / "results.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+def test_the_example_on_two_workers_takes_at_most_0_6_of_one(tmp_path):
+    """Wall time of the whole command; the best of two tries each, since a shared machine only
+    ever adds time (CI and development machines are virtual, with two cores)."""
+    times = {1: [], 2: []}
+    for attempt in range(2):
+        for w in (1, 2):
+            out = tmp_path / f"w{w}-{attempt}"
+            t = time.perf_counter()
+            sweep(EXAMPLE, "-o", out, "--workers", w)
+            times[w].append(time.perf_counter() - t)
+        if min(times[2]) <= 0.6 * min(times[1]):
+            break
+    assert min(times[2]) <= 0.6 * min(times[1]), times
+    for w in (1, 2):
+        (tmp_path / f"w{w}").symlink_to(tmp_path / f"w{w}-0")
+    assert (tmp_path / "w1" / "results.csv").read_bytes() == (tmp_path / "w2" / "results.csv").read_bytes()
+    r = rows(tmp_path / "w1")
+    assert len(r) == 200 and all(x["status"] == "ok" for x in r)
+    assert (tmp_path / "w1" / "measures_vs_factors.png").stat().st_size > 50_000
+
+
+def test_killed_halfway_and_started_again_runs_only_what_is_missing(tmp_path):
+    exp = small(tmp_path)
+    ref = tmp_path / "ref"
+    sweep(exp, "-o", ref, "--workers", 1)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([*SYNTH, "sweep", str(exp), "-o", str(out), "--workers", "1", "--no-progress"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    table = out / "results.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if table.exists() and len(table.read_text().splitlines()) >= 3:  # header + 2 runs
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = len(rows(out))
+    assert 2 <= before < 6
+    r = sweep(exp, "-o", out, "--workers", 1)
+    assert f"{before} runs already in" in r.stderr and f"{6 - before} to run" in r.stderr
+    assert table.read_bytes() == (ref / "results.csv").read_bytes()
+
+
+def test_the_same_experiment_and_seed_give_an_identical_table(tmp_path):
+    exp = small(tmp_path, type="random", seed=5, extra='"hold.IA" = { min = 0.2, max = 0.5 }')
+    sweep(exp, "-o", tmp_path / "a", "--workers", 2)
+    sweep(exp, "-o", tmp_path / "b", "--workers", 1)
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+    other = small(tmp_path, "other.toml", type="random", seed=6, extra='"hold.IA" = { min = 0.2, max = 0.5 }')
+    sweep(other, "-o", tmp_path / "c", "--workers", 2)
+    assert [x["factor:hold.IA"] for x in rows(tmp_path / "a")] != [x["factor:hold.IA"] for x in rows(tmp_path / "c")]
+    assert all(x["status"] == "ok" and x["phonation"] == "true" for x in rows(tmp_path / "a"))
+
+
+def test_a_failed_run_is_recorded_and_the_others_go_on(tmp_path):
+    exp = small(tmp_path, extra='"glottis.rest_length_m" = [0.010, 5.0, 0.012]')
+    out = tmp_path / "out"
+    sweep(exp, "-o", out, "--workers", 2)
+    r = rows(out)
+    assert len(r) == 18
+    bad = [x for x in r if x["factor:glottis.rest_length_m"] == "5.0"]
+    assert bad and all(x["status"].startswith("error:") and "rest_length_m" in x["status"] for x in bad)
+    assert all(x["status"] == "ok" for x in r if x["factor:glottis.rest_length_m"] != "5.0")
+
+
+def test_it_runs_against_a_separately_started_scheduler_and_two_workers(tmp_path):
+    sched_file = tmp_path / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--scheduler-file", str(sched_file), "--port", "0",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)]  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while not sched_file.exists() and time.time() < deadline:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1", "--no-dashboard"],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))  # fmt: skip
+        from distributed import Client
+
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+            seen = set()
+        exp = small(tmp_path)
+        out = tmp_path / "out"
+        sweep(exp, "-o", out, "--scheduler", address)
+        r = rows(out)
+        assert len(r) == 6 and all(x["status"] == "ok" for x in r)
+        with Client(address, timeout="30s") as c:
+            seen = {w for w, info in c.scheduler_info()["workers"].items()}
+        assert len(seen) == 2
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[base]\nemg = 'bundled'\n[factors]\nfoo = [1]\n", "factors.foo: unknown factor"),
+    ("[base]\nemg = 'bundled'\n[factors]\n'gain.XX' = [1]\n", "unknown muscle 'XX'"),
+    ("[base]\nemg = 'bundled'\n[factors]\n'gain.TA' = 3\n", "factors.gain.TA = 3: give a list"),
+    ("[factors]\n'gain.TA' = [1]\n", "[base] needs emg"),
+    ("[base]\nemg = 'bundled'\n[design]\ntype = 'random'\n[factors]\n'gain.TA' = [1]\n", "design.n"),
+    ("[base]\nemg = 'bundled'\n[factors]\n'lungs.pressure_Pa' = [-5]\n", "lungs.pressure_Pa = -5"),
+])  # fmt: skip
+def test_bad_experiment_files_name_the_key(tmp_path, text, message):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    r = sweep(p, "-o", tmp_path / "o", check=False)
+    assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "o").exists()
