@@ -58,10 +58,10 @@ def rows(out):
 
 @pytest.mark.slow
 def test_the_example_on_two_workers_takes_at_most_0_6_of_one(tmp_path):
-    """Wall time of the whole command; the best of two tries each, since a shared machine only
+    """Wall time of the whole command; the best of up to three tries each, since a shared machine only
     ever adds time (CI and development machines are virtual, with two cores)."""
     times = {1: [], 2: []}
-    for attempt in range(2):
+    for attempt in range(3):
         for w in (1, 2):
             out = tmp_path / f"w{w}-{attempt}"
             t = time.perf_counter()
