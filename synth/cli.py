@@ -103,6 +103,24 @@ def _cmd_sweep(args) -> int:
     return EXIT_OK
 
 
+def _cmd_bench(args) -> int:
+    import json as _json
+
+    from . import bench
+
+    res = bench.run(repeat=args.repeat, seconds=args.seconds)
+    if args.json:
+        print(_json.dumps(res, indent=2))
+        return EXIT_OK
+    print(f"realtime factor, bundled |hi-hi-hi| (2.4 s, outputs written): {res['realtime_factor_hihihi']:.1f}x")
+    print(f"realtime factor, {res['audio_s_60s']:g} s of speech (outputs written):  {res['realtime_factor_60s']:.1f}x")
+    print(f"numba compile time (empty cache): {res['compile_s']:.1f} s; cold synth run with warm cache: "
+          f"{res['cold_run_hihihi_s']:.2f} s")
+    print(f"peak memory, {res['audio_s_60s']:g} s to disk: {res['peak_memory_MB']:.0f} MB")
+    print("split of the 60 s run: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in res["split_60s_s"].items()))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -179,6 +197,17 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--force", action="store_true", help="replace an OUT that holds another experiment")
     w.add_argument("--no-progress", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
+
+    b = sub.add_parser(
+        "bench",
+        help="realtime factor, compile time and memory of the whole pipeline on this machine",
+        description="Time synth run on the bundled |hi-hi-hi| and on 60 s of speech (outputs written), the numba "
+        "compile time, a cold run with a warm cache, and peak memory (see synth/bench.py).",
+    )
+    b.add_argument("--json", action="store_true", help="print JSON")
+    b.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
+    b.add_argument("--seconds", type=float, default=60.0, help="length of the long run (default 60 s)")
+    b.set_defaults(func=_cmd_bench)
     return parser
 
 

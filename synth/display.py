@@ -135,14 +135,20 @@ def _envelope(t, y, max_points=20000):
     return np.repeat(tt, 2), np.stack([lo, hi], axis=1).ravel()
 
 
-def plot_run(signals, model, path, extra=None):
+def traces(signals) -> dict:
+    """{key: (t, y)} min/max-decimated traces of full signals, for :func:`plot_run`."""
+    t = np.asarray(signals["t_s"])
+    return {k: _envelope(t, np.asarray(v)) for k, v in signals.items()}
+
+
+def plot_run(tr, model, path, extra=None):
     """Laid out as TH2007 Fig. 7: left, the area function, contact area ca, glottal area ga,
     flow ug and its derivative dug; right, Po, Pm, Pe, Pg, Ps.  ``extra`` (EMG front end) adds
-    the EMG envelopes and activations above, as Fig. 6."""
+    the EMG envelopes and activations above, as Fig. 6.  ``tr``: {key: (t, y)} traces, already
+    decimated (:func:`traces`, or the disk sink's envelopes)."""
     n_extra = 0 if extra is None else 2
     fig = _figure(11.0, 9.0 + 2.6 * n_extra / 2)
     gs = fig.add_gridspec(5 + n_extra, 2)
-    t = signals["t_s"]
     if extra is not None:
         ax = fig.add_subplot(gs[0, :])
         for name, (te, env) in extra["envelopes"].items():
@@ -152,7 +158,7 @@ def plot_run(signals, model, path, extra=None):
         ax.legend(fontsize=7, ncol=6, loc="upper right")
         ax = fig.add_subplot(gs[1, :], sharex=ax)
         for m in ("PCA", "CT", "TA", "LCA", "IA"):
-            ax.plot(*_envelope(t, signals[f"activation_{m}"]), label=m, color=MUSCLE_COLOURS[m], lw=0.9)
+            ax.plot(*tr[f"activation_{m}"], label=m, color=MUSCLE_COLOURS[m], lw=0.9)
         ax.set_ylabel("activation")
         ax.set_ylim(-0.05, 1.05)
         ax.legend(fontsize=7, ncol=5, loc="upper right")
@@ -171,12 +177,14 @@ def plot_run(signals, model, path, extra=None):
     axes = []
     for i, (key, scale, label) in enumerate(left):
         ax = fig.add_subplot(gs[n_extra + 1 + i, 0], sharex=axes[0] if axes else None)
-        ax.plot(*_envelope(t, np.asarray(signals[key]) * scale), "k", lw=0.5)
+        t, y = tr[key]
+        ax.plot(t, y * scale, "k", lw=0.5)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     for i, (key, scale, label) in enumerate(right):
         ax = fig.add_subplot(gs[n_extra + i, 1], sharex=axes[0])
-        ax.plot(*_envelope(t, np.asarray(signals[key]) * scale), "k", lw=0.5)
+        t, y = tr[key]
+        ax.plot(t, y * scale, "k", lw=0.5)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     axes[3].set_xlabel("time (s)")

@@ -22,29 +22,68 @@ from .provenance import provenance
 PEAK_DBFS = -1.0
 
 
+#: points per signal kept for the figure (min and max per bin; see display._envelope)
+FIGURE_BINS = 10_000
+
+
 class DiskSink:
-    """Streams each signal into ``folder/<key>.npy`` (memory-mapped)."""
+    """Streams each signal into ``folder/<key>.npy`` by plain appends, block by block.
+
+    Nothing of the run stays in memory: no memory map (its written pages would count as resident
+    memory), and the figure's min/max envelopes are accumulated as the blocks arrive, so the
+    figure never re-reads the signals.
+    """
 
     def __init__(self, folder: Path, n: int):
         self.folder = Path(folder)
         self.n = n
-        self.maps = {
-            k: np.lib.format.open_memmap(self.folder / f"{k}.npy", mode="w+", dtype=np.float64, shape=(n,))
-            for k in SIGNAL_KEYS
-        }
+        self.files = {}
+        for k in SIGNAL_KEYS:
+            f = open(self.folder / f"{k}.npy", "wb")
+            np.lib.format.write_array_header_1_0(
+                f, {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float64)), "fortran_order": False, "shape": (n,)}
+            )
+            self.files[k] = f
+        self.bin = max(1, int(np.ceil(n / FIGURE_BINS)))
+        nb = int(np.ceil(n / self.bin))
+        self.lo = {k: np.full(nb, np.inf) for k in SIGNAL_KEYS}
+        self.hi = {k: np.full(nb, -np.inf) for k in SIGNAL_KEYS}
+        self.p_out_peak = 0.0
 
     def write(self, i0: int, block: dict) -> None:
         m = block["t_s"].size
+        b = np.arange(i0, i0 + m) // self.bin
+        first, last = b[0], b[-1]
         for k in SIGNAL_KEYS:
-            self.maps[k][i0:i0 + m] = block[k]
+            x = np.ascontiguousarray(block[k], dtype=np.float64)
+            self.files[k].write(x.tobytes())
+            for j in (first, last):  # partial bins at the block edges
+                sel = b == j
+                self.lo[k][j] = min(self.lo[k][j], x[sel].min())
+                self.hi[k][j] = max(self.hi[k][j], x[sel].max())
+            a0 = (first + 1) * self.bin - i0  # whole bins inside the block
+            a1 = last * self.bin - i0
+            if a1 > a0:
+                seg = x[a0:a1].reshape(-1, self.bin)
+                self.lo[k][first + 1:last] = seg.min(axis=1)
+                self.hi[k][first + 1:last] = seg.max(axis=1)
+        self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(block["p_out_Pa"]))))
 
-    def __getitem__(self, key):
-        return self.maps[key]
+    def envelopes(self) -> dict:
+        """{key: (t, y)} min/max envelopes for the figure (times at the bin starts)."""
+        t0 = self.lo["t_s"]
+        out = {}
+        for k in SIGNAL_KEYS:
+            out[k] = (np.repeat(t0, 2), np.stack([self.lo[k], self.hi[k]], axis=1).ravel())
+        return out
+
+    def close(self) -> None:
+        for f in self.files.values():
+            f.close()
+        self.files = {}
 
     def close_into_npz(self, path: Path) -> None:
-        for m in self.maps.values():
-            m.flush()
-        self.maps = {}
+        self.close()
         with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
             for k in SIGNAL_KEYS:
                 src = self.folder / f"{k}.npy"
@@ -54,14 +93,24 @@ class DiskSink:
                 src.unlink()
 
 
-def write_wav(path: Path, p_out_Pa: np.ndarray, sr_Hz: int) -> float:
+def _npy_chunks(path: Path, step: int = 1 << 20):
+    """The float64 samples of an .npy file, a chunk at a time (plain reads, no memory map)."""
+    with open(path, "rb") as f:
+        np.lib.format.read_magic(f)
+        np.lib.format.read_array_header_1_0(f)
+        while True:
+            b = f.read(step * 8)
+            if not b:
+                return
+            yield np.frombuffer(b, dtype=np.float64)
+
+
+def write_wav(path: Path, chunks, peak_Pa: float, sr_Hz: int) -> float:
     """Write the radiated pressure as 24-bit PCM peaking at -1 dBFS; return Pa per full scale."""
-    peak = float(np.max(np.abs(p_out_Pa))) if p_out_Pa.size else 0.0
-    full_scale_Pa = peak / 10 ** (PEAK_DBFS / 20) if peak > 0 else 1.0
+    full_scale_Pa = peak_Pa / 10 ** (PEAK_DBFS / 20) if peak_Pa > 0 else 1.0
     with sf.SoundFile(path, "w", samplerate=sr_Hz, channels=1, subtype="PCM_24") as f:
-        step = 1 << 20
-        for i in range(0, p_out_Pa.size, step):
-            f.write(np.asarray(p_out_Pa[i:i + step]) / full_scale_Pa)
+        for x in chunks:
+            f.write(x / full_scale_Pa)
     return full_scale_Pa
 
 
@@ -75,8 +124,9 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
     with atomic_output_folder(out, force) as tmp:
         sink = DiskSink(tmp, model.n_samples)
         summary = run(model, sink, progress=progress)
-        full_scale = write_wav(tmp / "audio.wav", sink["p_out_Pa"], model.sr_Hz)
-        display.plot_run(sink, model, tmp / "figure.png", extra=figure_extra)
+        sink.close()
+        full_scale = write_wav(tmp / "audio.wav", _npy_chunks(tmp / "p_out_Pa.npy"), sink.p_out_peak, model.sr_Hz)
+        display.plot_run(sink.envelopes(), model, tmp / "figure.png", extra=figure_extra)
         sink.close_into_npz(tmp / "signals.npz")
         if extra_files is not None:
             extra_files(tmp)

@@ -1,0 +1,131 @@
+"""``synth bench``: how fast the whole pipeline runs, measured as a user would run it.
+
+* realtime factor (seconds of audio per second of wall time) of ``synth run`` on the bundled
+  |hi-hi-hi| (2.4 s) and on 60 s of speech (the bundled EMG repeated 25 times), each the median
+  of ``repeat`` runs after a warm-up: EMG reading and processing, posture, glottis and tract,
+  and writing every output (audio.wav, signals.npz, emg.npz, figure.png, run.json);
+* compile_s: numba compile time, from a first run in a fresh process with an empty cache minus
+  the same run with the cache warm;
+* cold_run_s: a fresh process running the bundled case with a warm cache (what a user waits);
+* peak_memory_MB: peak resident memory of a fresh process synthesising the 60 s case to disk;
+* split: where the time goes (posture, glottis + tract kernel, input/output).
+
+The kernels are serial, so this is one core.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _tiled_emg(path: Path, repeats: int = 25) -> Path:
+    import corpora
+
+    rec = corpora.read_emg(corpora.HIHIHI_EMG)
+    data = np.tile(rec.data, (repeats, 1))
+    corpora.write_emg(path, corpora.EmgRecording(data, rec.channels, rec.sr_Hz))
+    return path
+
+
+def _config_60s(path: Path, seconds: float) -> Path:
+    import tomllib
+
+    import corpora
+
+    raw = tomllib.loads(corpora.HIHIHI_CONFIG.read_text())
+    lines = [f'vowel = "{raw["vowel"]}"', "seed = 1", f"duration_s = {seconds}", "[lungs]",
+             f"pressure_Pa = [[0.0, 1000.0], [{seconds}, 1500.0]]", "onset_s = 0.05", "[glottis]",
+             "rest_length_m = 0.010", "[emg]", "hold = { IA = 0.35 }", "gain = { CT = 0.35 }"]  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _time_run(emg, cfg, out: Path) -> tuple[float, dict]:
+    """Wall time of an EMG run to disk, and its split: EMG reading and processing, posture,
+    glottis + tract kernel, collecting the signals, writing the outputs."""
+    from . import emgrun
+
+    t0 = time.perf_counter()
+    c, rec, act = emgrun.load_inputs(emg, cfg)
+    t1 = time.perf_counter()
+    res = emgrun.write_emg_run(out, c, act, rec=rec, force=True, progress=False)
+    t2 = time.perf_counter()
+    k = res["timing"]
+    split = {"emg_s": t1 - t0, "posture_s": k["posture_s"], "glottis_tract_s": k["audio_s"],
+             "collect_s": k["io_s"]}  # fmt: skip
+    split["write_outputs_s"] = (t2 - t1) - sum(k.values())
+    return t2 - t0, split
+
+
+def _child(kind: str, tmp: str) -> None:
+    """Run in a fresh process; print one JSON line."""
+    import resource
+
+    t = time.perf_counter()
+    if kind == "tiny":
+        from . import config, pipeline
+
+        pipeline.synthesize(config.resolve({"duration_s": 0.05}))
+    elif kind == "hihihi":
+        from .cli import main
+
+        main(["run", "-o", str(Path(tmp) / "cold"), "--force", "--no-progress"])
+    elif kind == "60s":
+        from .cli import main
+
+        main(["run", str(Path(tmp) / "emg60.csv"), "--config", str(Path(tmp) / "cfg60.toml"), "-o",
+              str(Path(tmp) / "mem60"), "--force", "--no-progress"])  # fmt: skip
+    wall = time.perf_counter() - t
+    print(json.dumps({"wall_s": wall, "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+
+
+def _spawn(kind: str, tmp: str, env=None) -> dict:
+    r = subprocess.run([sys.executable, "-m", "synth.bench", kind, tmp], capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        raise RuntimeError(f"benchmark child {kind} failed: {r.stderr[-500:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def run(repeat: int = 3, seconds: float = 60.0) -> dict:
+    with tempfile.TemporaryDirectory(prefix="synth-bench-") as tmp:
+        tmpp = Path(tmp)
+        _tiled_emg(tmpp / "emg60.csv", repeats=int(np.ceil(seconds / 2.4)))
+        _config_60s(tmpp / "cfg60.toml", seconds)
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            cold = _spawn("tiny", tmp, env)
+            warm = _spawn("tiny", tmp, env)
+        cold_run = _spawn("hihihi", tmp)  # default cache, warm after the first of these
+        cold_run = min(cold_run["wall_s"], _spawn("hihihi", tmp)["wall_s"])
+        mem = _spawn("60s", tmp)
+        hi = [_time_run(None, None, tmpp / "hi") for _ in range(repeat + 1)][1:]
+        long = [_time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long") for _ in range(repeat)]
+    med = lambda xs: statistics.median(x[0] for x in xs)
+    hi_s, long_s = med(hi), med(long)
+    mid = sorted(long, key=lambda x: x[0])[len(long) // 2][1]
+    return {
+        "machine": {"cpu_count": os.cpu_count(), "python": sys.version.split()[0], "platform": sys.platform},
+        "realtime_factor_hihihi": 2.4 / hi_s,
+        "realtime_factor_60s": seconds / long_s,
+        "wall_s_hihihi": hi_s,
+        "wall_s_60s": long_s,
+        "audio_s_60s": seconds,
+        "compile_s": cold["wall_s"] - warm["wall_s"],
+        "cold_run_hihihi_s": cold_run,
+        "peak_memory_MB": mem["peak_rss_MB"],
+        "repeat": repeat,
+        "split_60s_s": mid,
+    }
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1], sys.argv[2])
