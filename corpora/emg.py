@@ -138,8 +138,7 @@ def _read_delimited(path: Path, rate):
     delim = "\t" if ("\t" in lines[0] or path.suffix.lower() in (".tsv", ".txt")) else ","
     if delim == "," and ";" in lines[0] and "," not in lines[0]:
         delim = ";"
-    rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip() for h in next(csv.reader([lines[0]], delimiter=delim))]
 
     def is_number(s):
         try:
@@ -152,6 +151,34 @@ def _read_delimited(path: Path, rate):
         raise ParameterError(f"{path}: the first row must name the channels (e.g. time,PCA,CT,TA,LCA)")
     if len(set(h.lower() for h in header)) != len(header):
         raise ParameterError(f"{path}: duplicate column names in the header {header}")
+    vals = _fast_numeric(lines[1:], delim, len(header))
+    if vals is None:  # not a clean numeric table: the careful parser finds and names the problem
+        rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
+        vals = _careful_numeric(path, rows, header)
+    return _delimited_recording(path, vals, header, rate)
+
+
+def _fast_numeric(lines, delim, ncol):
+    """All data rows at once, by numpy; None if anything is irregular (then parse carefully)."""
+    if not lines:
+        return None
+    text = "\n".join(lines)
+    if any(c in text for c in "\"'"):
+        return None
+    import warnings
+
+    with warnings.catch_warnings():  # numpy warns or raises when it meets a token it cannot read
+        warnings.simplefilter("ignore")
+        try:
+            flat = np.fromstring(text.replace(delim, " ").replace("\n", " "), sep=" ")
+        except ValueError:
+            return None
+    if flat.size != len(lines) * ncol:
+        return None
+    return flat.reshape(len(lines), ncol)
+
+
+def _careful_numeric(path, rows, header):
     body = rows[1:]
     if not body:
         raise ParameterError(f"{path}: a header but no data rows")
@@ -164,6 +191,10 @@ def _read_delimited(path: Path, rate):
                 vals[i, j] = float(x)
             except ValueError:
                 raise ParameterError(f"{path}: row {i + 2}, column {header[j]!r}: {x!r} is not a number") from None
+    return vals
+
+
+def _delimited_recording(path, vals, header, rate):
     tcol = [j for j, h in enumerate(header) if h.lower() in TIME_COLUMNS]
     if tcol:
         j = tcol[0]
@@ -210,39 +241,51 @@ def _mat_v73(path: Path) -> bool:
 
 
 def _read_mat(path: Path, rate):
-    if _mat_v73(path):
-        variables = _read_mat73(path)
-    else:
-        import scipy.io
+    from . import _isolated
 
-        try:
-            raw = scipy.io.loadmat(str(path), squeeze_me=True, chars_as_strings=True)
-        except Exception as exc:  # any failure of scipy's MAT parser on this file means the file is bad
-            raise ParameterError(f"{path}: not a readable MATLAB file ({_one_line(exc)})") from None
-        variables = {k: v for k, v in raw.items() if not k.startswith("__")}
+    if _mat_v73(path):
+        variables = _isolated.call("_load_mat73", path, "MATLAB v7.3 (HDF5) file")
+    else:
+        variables = _isolated.call("_load_mat5", path, "MATLAB file")
     return _from_mat_variables(variables, path, rate)
 
 
-def _read_mat73(path: Path) -> dict:
-    try:
-        import h5py
-    except ImportError:  # pragma: no cover - h5py is a dependency
-        raise ParameterError(f"{path}: MATLAB v7.3 files need h5py (pip install h5py)") from None
+def _load_mat5(path) -> dict:
+    """The variables of a MAT v5 file (runs in a child process: see corpora._isolated)."""
+    import scipy.io
+
+    raw = scipy.io.loadmat(str(path), squeeze_me=True, chars_as_strings=True)
     out = {}
-    try:  # any failure of HDF5 on this file (OSError, RuntimeError, KeyError ...) means the file is bad
-        with h5py.File(path, "r") as f:
-            for k, v in f.items():
-                if not isinstance(v, h5py.Dataset):
-                    continue
-                a = v[()]
-                if v.attrs.get("MATLAB_class", b"") in (b"char", "char"):
-                    out[k] = "".join(chr(int(c)) for c in np.ravel(a))
-                elif v.dtype == object:  # a cell array of strings: references to char datasets
-                    out[k] = ["".join(chr(int(c)) for c in np.ravel(f[r][()])) for r in np.ravel(a)]
-                else:
-                    out[k] = np.asarray(a).T  # MATLAB stores column-major
-    except Exception as exc:
-        raise ParameterError(f"{path}: not a readable MATLAB v7.3 (HDF5) file ({_one_line(exc)})") from None
+    for k, v in raw.items():
+        if k.startswith("__"):
+            continue
+        a = np.asarray(v)
+        if a.dtype == object:  # cell arrays: keep what can be a list of strings
+            try:
+                out[k] = [str(x) for x in np.ravel(a)]
+            except Exception:  # noqa: BLE001 - an odd cell array is just not used
+                continue
+        else:
+            out[k] = a
+    return out
+
+
+def _load_mat73(path) -> dict:
+    """The variables of a MAT v7.3 (HDF5) file (runs in a child process: see corpora._isolated)."""
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        for k, v in f.items():
+            if not isinstance(v, h5py.Dataset):
+                continue
+            a = v[()]
+            if v.attrs.get("MATLAB_class", b"") in (b"char", "char"):
+                out[k] = "".join(chr(int(c)) for c in np.ravel(a))
+            elif v.dtype == object:  # a cell array of strings: references to char datasets
+                out[k] = ["".join(chr(int(c)) for c in np.ravel(f[r][()])) for r in np.ravel(a)]
+            else:
+                out[k] = np.asarray(a).T  # MATLAB stores column-major
     return out
 
 

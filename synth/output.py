@@ -52,21 +52,23 @@ class DiskSink:
 
     def write(self, i0: int, block: dict) -> None:
         m = block["t_s"].size
-        b = np.arange(i0, i0 + m) // self.bin
-        first, last = b[0], b[-1]
+        B = self.bin
+        first, last = i0 // B, (i0 + m - 1) // B
+        a0 = min(m, (first + 1) * B - i0)  # samples in the first (maybe partial) bin
+        a1 = max(a0, last * B - i0)  # start of the last (maybe partial) bin
         for k in SIGNAL_KEYS:
             x = np.ascontiguousarray(block[k], dtype=np.float64)
-            self.files[k].write(x.tobytes())
-            for j in (first, last):  # partial bins at the block edges
-                sel = b == j
-                self.lo[k][j] = min(self.lo[k][j], x[sel].min())
-                self.hi[k][j] = max(self.hi[k][j], x[sel].max())
-            a0 = (first + 1) * self.bin - i0  # whole bins inside the block
-            a1 = last * self.bin - i0
-            if a1 > a0:
-                seg = x[a0:a1].reshape(-1, self.bin)
-                self.lo[k][first + 1:last] = seg.min(axis=1)
-                self.hi[k][first + 1:last] = seg.max(axis=1)
+            self.files[k].write(memoryview(x))
+            lo, hi = self.lo[k], self.hi[k]
+            lo[first] = min(lo[first], x[:a0].min())
+            hi[first] = max(hi[first], x[:a0].max())
+            if last > first:
+                lo[last] = min(lo[last], x[a1:].min())
+                hi[last] = max(hi[last], x[a1:].max())
+            if a1 > a0:  # whole bins inside the block
+                seg = x[a0:a1].reshape(-1, B)
+                lo[first + 1:last] = seg.min(axis=1)
+                hi[first + 1:last] = seg.max(axis=1)
         self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(block["p_out_Pa"]))))
 
     def envelopes(self) -> dict:

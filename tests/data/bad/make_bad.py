@@ -110,6 +110,8 @@ def main():
     cases.append({"file": "nan.mat", "args": [], "fragment": "non-finite value", "kind": "emg"})
     scipy.io.savemat(HERE / "bad_shape.mat", {"PCA": x[:, :2].reshape(20, 4), "fs": 1000.0})
     cases.append({"file": "bad_shape.mat", "args": [], "fragment": "expected one vector per channel", "kind": "emg"})
+    # a file on which scipy's MAT reader segfaults (found by fuzzing; kept as it is, not made here)
+    cases.append({"file": "crashes_scipy.mat", "args": [], "fragment": "its reader crashed on it", "kind": "emg"})
     case("truncated_v73.mat", b"MATLAB 7.3 MAT-file".ljust(512, b"\x00") + b"\x89HDF\r\n\x1a\n" + bytes(40),
          "not a readable MATLAB v7.3")  # fmt: skip
     # ---------------------------------------------------------------- EDF / BDF
