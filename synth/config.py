@@ -250,19 +250,25 @@ def resolve(raw: dict, origin: str = "") -> dict:
     return cfg
 
 
-def load(path: str | Path) -> dict:
-    """Read and resolve a TOML configuration file."""
+def read_toml(path: str | Path, what: str = "configuration file") -> dict:
+    """The raw table of a TOML file; errors name the file and say what is wrong."""
     path = Path(path)
     try:
         text = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(f"{path}: no such configuration file") from None
+        raise InputError(f"{path}: no such {what}") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a {what}") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     try:
-        raw = tomllib.loads(text.decode("utf-8"))
+        return tomllib.loads(text.decode("utf-8"))
     except UnicodeDecodeError:
         raise InputError(f"{path}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return resolve(raw, origin=str(path))
+
+
+def load(path: str | Path) -> dict:
+    """Read and resolve a TOML configuration file."""
+    return resolve(read_toml(path), origin=str(path))

@@ -10,7 +10,6 @@ normalised envelopes and the activations at the processing rate) and ``emg_log.t
 from __future__ import annotations
 
 import hashlib
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +32,7 @@ def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None
         config_path = corpora.HIHIHI_CONFIG
     raw = dict(raw or {})
     if config_path is not None:
-        config_path = Path(config_path)
-        try:
-            raw = tomllib.loads(config_path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"{config_path}: no such configuration file") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{config_path}: not valid TOML ({exc})") from None
+        raw = cfgmod.read_toml(config_path)
         origin = str(config_path)
     if "activation" in raw:
         raise InputError(f"{origin}: [activation] cannot be given with an EMG file: the EMG sets the activations "

@@ -38,7 +38,6 @@ import itertools
 import json
 import math
 import os
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -51,14 +50,10 @@ FACTOR_NAMES = ("lungs.scale", "lungs.pressure_Pa", "vowel", "posture.parameter_
 
 def load_experiment(path) -> dict:
     """Read and validate an experiment file; every error names the key."""
+    from .config import read_toml
+
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such experiment file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
-    return validate(raw, path)
+    return validate(read_toml(path, "experiment file"), path)
 
 
 def validate(raw: dict, path) -> dict:
@@ -148,11 +143,11 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
     base = exp["base"]
     raw = {}
     if "config" in base:
-        raw = tomllib.loads(Path(base["config"]).read_text(encoding="utf-8"))
+        raw = cfgmod.read_toml(base["config"])
     elif base.get("emg") == "bundled":
         import corpora
 
-        raw = tomllib.loads(corpora.HIHIHI_CONFIG.read_text(encoding="utf-8"))
+        raw = cfgmod.read_toml(corpora.HIHIHI_CONFIG)
     raw = copy.deepcopy(raw)
     if "duration_s" in base:
         raw["duration_s"] = base["duration_s"]
