@@ -297,8 +297,9 @@ def compare_sides(sim: Side, rec: Side, *, warp: bool = False, lag_s: float | No
     return out
 
 
-def compare(simulated, recorded, *, warp: bool = False, **analysis_options) -> dict:
-    """Compare two signals (paths, or (samples, rate) tuples); returns the measures as a dict."""
+def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = False, **analysis_options) -> dict:
+    """Compare two signals (paths, or (samples, rate) tuples); returns the measures as a dict
+    (with ``return_sides``, also the two analysed :class:`Side` objects under ``"_sides"``)."""
 
     def side(s, label):
         if isinstance(s, tuple):
@@ -308,7 +309,8 @@ def compare(simulated, recorded, *, warp: bool = False, **analysis_options) -> d
 
     sim, rec = side(simulated, "simulated"), side(recorded, "recorded")
     res = compare_sides(sim, rec, warp=warp)
-    res["_sides"] = (sim, rec)
+    if return_sides:
+        res["_sides"] = (sim, rec)
     return res
 
 
@@ -340,7 +342,7 @@ def write_compare(out, simulated, recorded, *, warp: bool = False, force: bool =
     from .io import atomic_output_folder, write_json
     from .provenance import provenance
 
-    res = compare(simulated, recorded, warp=warp)
+    res = compare(simulated, recorded, warp=warp, return_sides=True)
     sim, rec = res.pop("_sides")
     with atomic_output_folder(out, force) as tmp:
         write_json(tmp / "compare.json", res)

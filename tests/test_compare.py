@@ -34,7 +34,7 @@ def delayed_copy(tmp_path, name, delay_s=0.123, scale=0.5, new_sr=22050, stereo=
 def test_a_recording_against_its_delayed_scaled_resampled_copy(tmp_path, name, kw):
     other = delayed_copy(tmp_path, name, **kw)
     r = compare.compare(REC / name, other)
-    r.pop("_sides")
+    assert "_sides" not in r
     assert abs(r["lag_s"] - 0.123) < 1e-3
     assert len(r["onset_differences_s"]) == len(r["recorded"]["voiced_intervals_s"]) >= 1
     assert np.max(np.abs(r["onset_differences_s"])) < 5e-3
@@ -88,7 +88,6 @@ def test_simulated_hihihi_against_a_recording_end_to_end(tmp_path, capsys):
 def test_dtw_alignment_runs_and_maps_a_delayed_copy(tmp_path):
     other = delayed_copy(tmp_path, "hello.wav")
     r = compare.compare(REC / "hello.wav", other, warp=True)
-    r.pop("_sides")
     assert r["alignment"] == "dtw" and r["dtw_path_s"]
     assert np.max(np.abs(r["onset_differences_s"])) < 0.02
 
