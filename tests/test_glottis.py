@@ -67,7 +67,7 @@ def test_pressure_forces_match_twin_in_every_contact_case(rng):
         for mu in (0.0, MU):
             got = GK.titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, 1.2, 1e-11, RHO, mu)
             ref = gl_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, 1.2, 1e-11, RHO, mu)
-            np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
+            np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12)
         cases += 1
     assert cases == 2000
 
@@ -96,13 +96,13 @@ def test_forces_mechanics_and_step_match_twin(rng):
         y = rng.normal(0, [3e-4, 0.3, 3e-4, 0.3, 1e-4, 0.1])
         ps, pe, ae = rng.uniform(0, 1500), rng.normal(0, 300), 0.5e-4
         fl, fu = GK.aero_forces(y, rp, ps, pe, ae, GP, RHO, MU)
-        np.testing.assert_allclose((fl, fu), gl_aero(list(y), r, ps, pe, ae, G, RHO, MU), rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose((fl, fu), gl_aero(list(y), r, ps, pe, ae, G, RHO, MU), rtol=1e-10, atol=1e-12)
         GK.prepare(rp, GP, pre)
         GK.mechanics(y, rp, pre, GP, fl, fu, dy)
-        np.testing.assert_allclose(dy, gl_mechanics(list(y), r, G, fl, fu), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(dy, gl_mechanics(list(y), r, G, fl, fu), rtol=1e-10, atol=1e-9)
         y2 = y.copy()
         assert GK.step(y2, rp, ps, pe, ae, GP, RHO, MU, 1 / 44100, *work) == 0
-        np.testing.assert_allclose(y2, gl_rk4(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(y2, gl_rk4(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-10, atol=1e-15)
 
 
 def test_a_closed_glottis_passes_no_air():

@@ -143,3 +143,21 @@ def test_replay_refuses_a_changed_emg_file(tmp_path, capsys):
     capsys.readouterr()
     assert main(["run", "--replay", str(src / "run.json"), "-o", str(tmp_path / "x")]) == 2
     assert "has changed since the run" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_writing_to_disk_keeps_memory_flat(tmp_path):
+    """Peak memory of `synth run` in a fresh process: 60 s of speech needs little more than 6 s
+    (signals are appended to disk block by block; the figure uses envelopes built on the way)."""
+    code = ("import resource, sys\nfrom synth.cli import main\n"
+            "assert main(['run', sys.argv[1], '-o', sys.argv[2], '--no-progress']) == 0\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")  # fmt: skip
+    peaks = {}
+    for seconds in (6, 60):
+        cfg = _cfg_file(tmp_path, f"duration_s = {seconds}\n", f"c{seconds}.toml")
+        out = tmp_path / f"o{seconds}"
+        r = subprocess.run([sys.executable, "-c", code, str(cfg), str(out)], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr[-1000:]
+        peaks[seconds] = float(r.stdout.strip().splitlines()[-1])
+        assert (out / "signals.npz").stat().st_size > seconds * 44100 * 8 * 19
+    assert peaks[60] - peaks[6] < 60, peaks
