@@ -21,7 +21,7 @@ def _child(conn, fn_name, path):
     try:
         conn.send(("ok", getattr(emg, fn_name)(path)))
     except Exception as exc:  # reported to the parent as a bad file
-        conn.send(("error", " ".join(str(exc).split())[:160] or type(exc).__name__))
+        conn.send(("error", emg._one_line(exc)))
     finally:
         conn.close()
 

@@ -193,19 +193,24 @@ def titze2002_forces(ps, pe, a1, a2, x1, x2, c1, c2, L, T, zn, ae, sep, delta, r
     return f1, f2
 
 
+@njit(cache=True, inline="always")
+def surface(y, rp, ps, pe, ae, gp, rho, visc):
+    """Open areas, contact fractions and aerodynamic forces at state y:
+    (a_upper, a_lower, c_upper, c_lower, f_lower, f_upper)."""
+    L = rp[R_L]
+    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
+    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
+    f1, f2 = titze2002_forces(ps, pe, al, au, y[X_L] + 0.5 * rp[R_XIL], y[X_U] + 0.5 * rp[R_XIU], cl, cu, L, rp[R_T],
+                              rp[R_ZN], ae, gp[G_SEP], gp[G_DELTA], rho, visc)  # fmt: skip
+    return au, al, cu, cl, f1, f2
+
+
 @njit(cache=True)
 def observe(y, rp, ps, pe, ae, gp, rho, visc):
     """(upper open area, lower open area, contact area, mean intraglottal pressure) at state y."""
-    L = rp[R_L]
-    T = rp[R_T]
-    zn = rp[R_ZN]
-    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
-    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
-    x1 = y[X_L] + 0.5 * rp[R_XIL]
-    x2 = y[X_U] + 0.5 * rp[R_XIU]
-    f1, f2 = titze2002_forces(ps, pe, al, au, x1, x2, cl, cu, L, T, zn, ae, gp[G_SEP], gp[G_DELTA], rho, visc)
-    contact = L * ((T - zn) * cu + zn * cl)
-    return au, al, contact, (f1 + f2) / (L * T)
+    au, al, cu, cl, f1, f2 = surface(y, rp, ps, pe, ae, gp, rho, visc)
+    L, T, zn = rp[R_L], rp[R_T], rp[R_ZN]
+    return au, al, L * ((T - zn) * cu + zn * cl), (f1 + f2) / (L * T)
 
 
 # --- per-sample constants of the mechanics (from `prepare`) --------------------------------------
@@ -230,11 +235,8 @@ def prepare(rp, gp, pre):
 @njit(cache=True, inline="always")
 def aero_forces(y, rp, ps, pe, ae, gp, rho, visc):
     """Aerodynamic forces (N) on the lower and upper masses at state y (T2002, slice by slice)."""
-    L = rp[R_L]
-    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
-    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
-    return titze2002_forces(ps, pe, al, au, y[X_L] + 0.5 * rp[R_XIL], y[X_U] + 0.5 * rp[R_XIU], cl, cu, L, rp[R_T],
-                            rp[R_ZN], ae, gp[G_SEP], gp[G_DELTA], rho, visc)  # fmt: skip
+    _, _, _, _, f1, f2 = surface(y, rp, ps, pe, ae, gp, rho, visc)
+    return f1, f2
 
 
 @njit(cache=True, inline="always")

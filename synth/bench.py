@@ -37,11 +37,11 @@ def _tiled_emg(path: Path, repeats: int = 25) -> Path:
 
 
 def _config_60s(path: Path, seconds: float) -> Path:
-    import tomllib
-
     import corpora
 
-    raw = tomllib.loads(corpora.HIHIHI_CONFIG.read_text())
+    from .config import read_toml
+
+    raw = read_toml(corpora.HIHIHI_CONFIG)
     lines = [f'vowel = "{raw["vowel"]}"', "seed = 1", f"duration_s = {seconds}", "[lungs]",
              f"pressure_Pa = [[0.0, 1000.0], [{seconds}, 1500.0]]", "onset_s = 0.05", "[glottis]",
              "rest_length_m = 0.010", "[emg]", "hold = { IA = 0.35 }", "gain = { CT = 0.35 }"]  # fmt: skip

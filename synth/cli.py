@@ -121,6 +121,15 @@ def _cmd_bench(args) -> int:
     return EXIT_OK
 
 
+def _output_arguments(p, *, progress=True, out_help="output folder (must not exist)",
+                      force_help="replace an existing OUT") -> None:
+    """-o/--output, --force and (for long work) --no-progress, the same for every subcommand."""
+    p.add_argument("-o", "--output", required=True, metavar="OUT", help=out_help)
+    p.add_argument("--force", action="store_true", help=force_help)
+    if progress:
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -145,8 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--parameter-set", default=posture.DEFAULT_SET, choices=sorted(posture.PARAMETER_SETS),
                    help=f"posture constants (default {posture.DEFAULT_SET})")
     p.add_argument("--dt", type=float, default=posture.DEFAULT_DT_S, metavar="S", help="RK4 step (default 1e-4 s)")
-    p.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
-    p.add_argument("--force", action="store_true", help="replace an existing OUT")
+    _output_arguments(p, progress=False)
     p.set_defaults(func=_cmd_posture)
 
     r = sub.add_parser(
@@ -164,9 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: raw if it has negative values)")
     r.add_argument("--emg-rate", type=float, metavar="HZ", help="EMG sample rate, for files that do not state it")
     r.add_argument("--replay", metavar="RUN.json", help="repeat the run recorded in an earlier OUT/run.json exactly")
-    r.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
-    r.add_argument("--force", action="store_true", help="replace an existing OUT")
-    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _output_arguments(r)
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser(
@@ -179,8 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("simulated", metavar="SIMULATED", help="WAV file or synth run output folder")
     c.add_argument("recorded", metavar="RECORDED", help="WAV file")
     c.add_argument("--warp", action="store_true", help="align frame by frame by dynamic time warping")
-    c.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (must not exist)")
-    c.add_argument("--force", action="store_true", help="replace an existing OUT")
+    _output_arguments(c, progress=False)
     c.set_defaults(func=_cmd_compare)
 
     w = sub.add_parser(
@@ -191,11 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
         "OUT/measures_vs_factors.png.",
     )
     w.add_argument("experiment", metavar="EXPERIMENT.toml")
-    w.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder (resumed if it holds this experiment)")
+    _output_arguments(w, out_help="output folder (resumed if it holds this experiment)",
+                      force_help="replace an OUT that holds another experiment")
     w.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     w.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
-    w.add_argument("--force", action="store_true", help="replace an OUT that holds another experiment")
-    w.add_argument("--no-progress", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
 
     b = sub.add_parser(

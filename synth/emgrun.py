@@ -78,6 +78,10 @@ def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None
     return cfg, rec, act
 
 
+def _sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def replay_inputs(run_json) -> tuple:
     """(config, activation or None) to repeat the run recorded in ``run_json`` exactly."""
     import json
@@ -100,7 +104,7 @@ def replay_inputs(run_json) -> tuple:
     want = prov.get("emg_input", {}).get("sha256")
     if not emg_file.exists():
         raise InputError(f"{path}: the EMG file of the run, {emg_file}, is not there")
-    if want and hashlib.sha256(emg_file.read_bytes()).hexdigest() != want:
+    if want and _sha256(emg_file) != want:
         raise InputError(f"{path}: the EMG file {emg_file} has changed since the run (sha256 differs)")
     raw = {k: v for k, v in cfg.items() if k not in ("emg", "activation")}  # the EMG sets the activations
     raw["emg"] = emg
@@ -128,7 +132,7 @@ def run(out, emg_path=None, config_path=None, *, channels=None, emg_kind=None, e
 def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None) -> dict:
     from . import output
 
-    digest = hashlib.sha256(Path(cfg["emg"]["file"]).read_bytes()).hexdigest()
+    digest = _sha256(cfg["emg"]["file"])
     if rec is None:
         with translated():
             rec = corpora.read_emg(cfg["emg"]["file"], sample_rate_Hz=cfg["emg"].get("sample_rate_Hz"))

@@ -56,8 +56,8 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
 
     drive (m, N_DRIVE): posture drive sampled at drive_rate_Hz from drive_t0_s, covering the
     block.  gstate (6,), rp (12,), waves, rad_state (2,), mem (N_MEM,) carry over between
-    blocks.  work: (6, GK.N_STATE) scratch for the RK4 stages (row 5: the mechanics' constants).  Returns (status, k): 0, or the code of
-    the stage that went non-finite at block sample k.
+    blocks.  work: (6, >= 8) scratch for the RK4 stages (row 5: the mechanics' constants).
+    Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sr = const[C_SR]
     dt = 1.0 / sr
@@ -78,6 +78,7 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
     k4 = work[3]
     tmp = work[4]
     pre = work[5]
+    mu = const[C_MU] * const[C_VISC]  # air viscosity in the glottis model (0: Bernoulli flow only)
     for s in range(n):
         # ---- 1. posture drive at this sample (linear interpolation) -------------------------
         u = ((i0 + s) * dt - drive_t0_s) * drive_rate_Hz
@@ -106,7 +107,6 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
         # ---- 3. masses, under last sample's pressures ------------------------------------------
         ps = mem[M_PS]
         pe = mem[M_PE]
-        mu = const[C_MU] * const[C_VISC]
         if GK.step(gstate, rp, ps, pe, sup_area[0], gp, rho, mu, dt, k1, k2, k3, k4, tmp, pre) != 0:
             return STATUS_GLOTTIS, s
         au, al, contact, pg = GK.observe(gstate, rp, ps, pe, sup_area[0], gp, rho, mu)

@@ -84,7 +84,7 @@ def _breakpoints(value):
     return ((0.0, float(value)),)
 
 
-def activation_from_config(act_cfg: dict, duration_s: float) -> posture.Activation:
+def activation_from_config(act_cfg: dict) -> posture.Activation:
     """Constant levels or breakpoints per muscle -> one posture.Activation table."""
     times = {0.0}
     for v in act_cfg.values():
@@ -107,7 +107,7 @@ def build_model(cfg: dict, activation: posture.Activation | None = None) -> Mode
     sr = int(cfg["sample_rate_Hz"])
     supra = tract.prepare(tract.load(cfg["vowel"]), sr, tp, tp.supraglottal_loss)
     sub = tract.prepare(tract.load(cfg["tract"]["subglottal"]), sr, tp, tp.subglottal_loss)
-    act = activation if activation is not None else activation_from_config(cfg["activation"], cfg["duration_s"])
+    act = activation if activation is not None else activation_from_config(cfg["activation"])
     return Model(
         sr_Hz=sr,
         duration_s=float(cfg["duration_s"]),
