@@ -76,18 +76,19 @@ def _per_muscle(value, name, lo, hi, unit):
 
 def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=(30.0, 1000.0), lowpass_Hz: float = 10.0) -> np.ndarray:
     """Band-pass, rectify and low-pass one raw EMG channel (zero phase), floored at 0."""
-    from scipy import signal as sps  # imported here: scipy.signal takes half a second to import
+    from . import filters
+
     lo, hi = bandpass_Hz
     hi = min(hi, 0.45 * sr_Hz)
     y = np.asarray(x, dtype=np.float64)
     padlen = min(y.size - 1, 3 * 9)
     if lo < hi:
-        sos = sps.butter(4, [lo, hi], btype="bandpass", fs=sr_Hz, output="sos")
-        y = sps.sosfiltfilt(sos, y, padlen=padlen)
+        sos = filters.butter_sos(4, [lo, hi], "bandpass", sr_Hz)
+        y = filters.sosfiltfilt(sos, y, padlen=padlen)
     y = np.abs(y)
     lp = min(lowpass_Hz, 0.45 * sr_Hz)
-    sos = sps.butter(2, lp, btype="lowpass", fs=sr_Hz, output="sos")
-    y = sps.sosfiltfilt(sos, y, padlen=padlen)
+    sos = filters.butter_sos(2, lp, "lowpass", sr_Hz)
+    y = filters.sosfiltfilt(sos, y, padlen=padlen)
     return np.maximum(y, 0.0)
 
 

@@ -72,11 +72,11 @@ def devoiced_intervals(stretches):
 
 def peaks(t_s, x, *, min_separation_s: float = 0.15, min_height: float | None = None):
     """Times and values of local maxima at least ``min_separation_s`` apart."""
-    from scipy.signal import find_peaks
+    from corpora.filters import find_peaks
 
     t_s = np.asarray(t_s)
     dt = float(np.median(np.diff(t_s)))
-    idx, _ = find_peaks(np.asarray(x), distance=max(1, int(min_separation_s / dt)), height=min_height)
+    idx = find_peaks(np.asarray(x), distance=max(1, int(min_separation_s / dt)), height=min_height)
     return t_s[idx], np.asarray(x)[idx]
 
 
@@ -84,6 +84,10 @@ def peaks(t_s, x, *, min_separation_s: float = 0.15, min_height: float | None = 
 # measures of one run (the sweep table)
 # ----------------------------------------------------------------------------------------------
 P_REF_PA = 20e-6
+
+#: the signals :func:`run_measures` reads
+MEASURE_SIGNALS = ("t_s", "contact_area_m2", "p_out_Pa", "glottal_angle_deg", "glottal_area_m2", "flow_m3_s",
+                   "dflow_m3_s2")  # fmt: skip
 
 
 def acoustic_onset_s(t_s, p_out_Pa, *, window_s: float = 0.01, threshold_dB: float = -30.0) -> float:
