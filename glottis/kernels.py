@@ -213,6 +213,16 @@ def observe(y, rp, ps, pe, ae, gp, rho, visc):
     return au, al, L * ((T - zn) * cu + zn * cl), (f1 + f2) / (L * T)
 
 
+@njit(cache=True, inline="always")
+def areas(y, rp):
+    """(upper open area, lower open area, contact area) at state y: the geometry of
+    :func:`observe` without the pressures."""
+    L, T, zn = rp[R_L], rp[R_T], rp[R_ZN]
+    au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
+    al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
+    return au, al, L * ((T - zn) * cu + zn * cl)
+
+
 # --- per-sample constants of the mechanics (from `prepare`) --------------------------------------
 P_DU, P_DL, P_DB, P_IMU, P_IML, P_IMB, P_CU, P_CL = range(8)
 N_PRE = 8
@@ -240,12 +250,12 @@ def aero_forces(y, rp, ps, pe, ae, gp, rho, visc):
 
 
 @njit(cache=True, inline="always")
-def mechanics(y, rp, pre, gp, fe_l, fe_u, dy):
-    """dy/dt of the three-mass body-cover model under given aerodynamic forces (ST1995 eqs. 1-3
-    with the A2022 triangular contact): springs with cubic terms, coupling spring, dampers
-    (damping ratio raised by zeta_col times the contact fraction), collision."""
+def accelerations(xu, vu, xl, vl, xb, vb, rp, pre, gp, fe_l, fe_u):
+    """Accelerations (upper, lower, body) of the three-mass body-cover model under given
+    aerodynamic forces (ST1995 eqs. 1-3 with the A2022 triangular contact): springs with cubic
+    terms, coupling spring, dampers (damping ratio raised by zeta_col times the contact
+    fraction), collision.  Scalars in, scalars out, so that the RK4 stages stay in registers."""
     L = rp[R_L]
-    xu, vu, xl, vl, xb, vb = y[X_U], y[V_U], y[X_L], y[V_L], y[X_B], y[V_B]
     ku, kl, kc, kb = rp[R_KU], rp[R_KL], rp[R_KC], rp[R_KB]
     eta = gp[G_ETA]
     eta_c = gp[G_ETACOL]
@@ -263,39 +273,63 @@ def mechanics(y, rp, pre, gp, fe_l, fe_u, dy):
     fdl = -(gp[G_ZL] + gp[G_ZCOL] * cl) * pre[P_DL] * (vl - vb)
     fdb = -pre[P_DB] * vb
     fkc = -kc * (xl - xu)
-    dy[X_U] = vu
-    dy[V_U] = (fku + fdu - fkc + fe_u + fcol_u) * pre[P_IMU]
-    dy[X_L] = vl
-    dy[V_L] = (fkl + fdl + fkc + fe_l + fcol_l) * pre[P_IML]
-    dy[X_B] = vb
-    dy[V_B] = (fkb + fdb - (fku + fdu + fkl + fdl)) * pre[P_IMB]
+    return ((fku + fdu - fkc + fe_u + fcol_u) * pre[P_IMU],
+            (fkl + fdl + fkc + fe_l + fcol_l) * pre[P_IML],
+            (fkb + fdb - (fku + fdu + fkl + fdl)) * pre[P_IMB])  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def step(y, rp, ps, pe, ae, gp, rho, visc, dt_s, k1, k2, k3, k4, tmp, pre):
-    """Advance the masses one sample (in place).  Returns 0, or 1 if the state is not finite.
+def mechanics(y, rp, pre, gp, fe_l, fe_u, dy):
+    """dy/dt of the three-mass model (state vector y (6,) -> dy (6,)); see :func:`accelerations`."""
+    au, al, ab = accelerations(y[X_U], y[V_U], y[X_L], y[V_L], y[X_B], y[V_B], rp, pre, gp, fe_l, fe_u)
+    dy[X_U] = y[V_U]
+    dy[V_U] = au
+    dy[X_L] = y[V_L]
+    dy[V_L] = al
+    dy[X_B] = y[V_B]
+    dy[V_B] = ab
+
+
+@njit(cache=True, inline="always")
+def step(y, rp, ps, pe, ae, gp, rho, visc, dt_s, pre):
+    """Advance the masses one sample (in place); see :func:`step_forces`.  Returns 0, or 1 if
+    the state is not finite."""
+    status, _, _ = step_forces(y, rp, ps, pe, ae, gp, rho, visc, dt_s, pre)
+    return status
+
+
+@njit(cache=True, inline="always")
+def step_forces(y, rp, ps, pe, ae, gp, rho, visc, dt_s, pre):
+    """Advance the masses one sample (in place).  Returns (status, f_lower, f_upper): 0, or 1
+    if the state is not finite, and the aerodynamic forces (N) that acted over the sample.
 
     The aerodynamic forces are evaluated once, from the state at the start of the sample and the
     pressures of the previous sample, and held over the step, since the tract exchanges pressures
     only once per sample anyway; the mechanics (springs, dampers, collision) are integrated by
-    classical RK4 (LeTalker integrates the masses by RK4 too).  k1..k4, tmp: work arrays (6,);
+    classical RK4 (LeTalker integrates the masses by RK4 too), its stages kept in scalars.
     pre: work array (N_PRE,).
     """
     prepare(rp, gp, pre)
     fe_l, fe_u = aero_forces(y, rp, ps, pe, ae, gp, rho, visc)
-    mechanics(y, rp, pre, gp, fe_l, fe_u, k1)
-    for i in range(N_STATE):
-        tmp[i] = y[i] + 0.5 * dt_s * k1[i]
-    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k2)
-    for i in range(N_STATE):
-        tmp[i] = y[i] + 0.5 * dt_s * k2[i]
-    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k3)
-    for i in range(N_STATE):
-        tmp[i] = y[i] + dt_s * k3[i]
-    mechanics(tmp, rp, pre, gp, fe_l, fe_u, k4)
+    h = dt_s
+    h2 = 0.5 * dt_s
+    xu, vu, xl, vl, xb, vb = y[X_U], y[V_U], y[X_L], y[V_L], y[X_B], y[V_B]
+    a1u, a1l, a1b = accelerations(xu, vu, xl, vl, xb, vb, rp, pre, gp, fe_l, fe_u)
+    v2u, v2l, v2b = vu + h2 * a1u, vl + h2 * a1l, vb + h2 * a1b
+    a2u, a2l, a2b = accelerations(xu + h2 * vu, v2u, xl + h2 * vl, v2l, xb + h2 * vb, v2b, rp, pre, gp, fe_l, fe_u)
+    v3u, v3l, v3b = vu + h2 * a2u, vl + h2 * a2l, vb + h2 * a2b
+    a3u, a3l, a3b = accelerations(xu + h2 * v2u, v3u, xl + h2 * v2l, v3l, xb + h2 * v2b, v3b, rp, pre, gp, fe_l, fe_u)
+    v4u, v4l, v4b = vu + h * a3u, vl + h * a3l, vb + h * a3b
+    a4u, a4l, a4b = accelerations(xu + h * v3u, v4u, xl + h * v3l, v4l, xb + h * v3b, v4b, rp, pre, gp, fe_l, fe_u)
+    h6 = dt_s / 6.0
+    y[X_U] = xu + h6 * (vu + 2.0 * v2u + 2.0 * v3u + v4u)
+    y[V_U] = vu + h6 * (a1u + 2.0 * a2u + 2.0 * a3u + a4u)
+    y[X_L] = xl + h6 * (vl + 2.0 * v2l + 2.0 * v3l + v4l)
+    y[V_L] = vl + h6 * (a1l + 2.0 * a2l + 2.0 * a3l + a4l)
+    y[X_B] = xb + h6 * (vb + 2.0 * v2b + 2.0 * v3b + v4b)
+    y[V_B] = vb + h6 * (a1b + 2.0 * a2b + 2.0 * a3b + a4b)
     status = 0
     for i in range(N_STATE):
-        y[i] += dt_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         if not math.isfinite(y[i]):
             status = 1
-    return status
+    return status, fe_l, fe_u

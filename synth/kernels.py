@@ -5,7 +5,8 @@ Per sample (the order of LeTalker and the TBCM):
 1. interpolate the control-rate posture drive (vocal-process opening, strain, TA activation,
    layer stresses, posterior-glottis area, lung pressure) to the sample time;
 2. the Titze & Story (2002) rules give the body-cover masses and stiffnesses;
-3. one RK4 step of the masses under the pressures of the previous sample;
+3. one RK4 step of the masses under the aerodynamic forces of the previous sample's pressures
+   on the glottis at the start of the sample (their mean is the output p_glottis);
 4. glottal area (membranous + posterior) and the interactive flow from the incident waves
    (Titze 1984), plus aspiration noise above the critical Reynolds number;
 5. the flow enters both tubes at the glottis junction, the tubes scatter in two half-steps,
@@ -26,20 +27,25 @@ import glottis.kernels as GK
 import tract.kernels as TK
 
 # --- control-rate drive columns ---------------------------------------------------------------
+# the first eight drive the glottis and the tract; the rest are only interpolated to the audio
+# rate for the outputs (posture signals and activations)
 DR_XI02, DR_STRAIN, DR_ATA, DR_SMUC, DR_SLIG, DR_STA, DR_APGO, DR_PLUNG = range(8)
-N_DRIVE = 8
+DR_PSI02, DR_ANGLE, DR_ACT, DR_ALCA, DR_APCA, DR_AIA = range(8, 14)
+N_DRIVE = 14
 
 # --- constants vector --------------------------------------------------------------------------
 C_RHO, C_C, C_MU, C_RLUNG, C_REC, C_NGAIN, C_MIC, C_SR, C_VISC = range(9)
-N_CONST = 9
+C_ASUP, C_ASUB, C_ALIP = 9, 10, 11  # areas (m^2) of the first supraglottal, first subglottal, last section
+N_CONST = 12
 
 # --- carried scalars (between blocks) ----------------------------------------------------------
 M_PS, M_PE, M_U, M_ULIP = range(4)
 N_MEM = 4
 
-# --- per-sample outputs ---------------------------------------------------------------------------
+# --- per-sample outputs: rows of out (N_OUT, n) -------------------------------------------------
 O_CONTACT, O_AREA, O_FLOW, O_DFLOW, O_POUT, O_PMOUTH, O_PEPI, O_PGLOT, O_PSUB, O_XU, O_XL = range(11)
-N_OUT = 11
+O_XI02, O_PSI02, O_STRAIN, O_ANGLE, O_ACT, O_ATA, O_ALCA, O_APCA, O_AIA = range(11, 20)
+N_OUT = 20
 
 STATUS_OK = 0
 STATUS_GLOTTIS = 1
@@ -48,36 +54,32 @@ STATUS_TRACT = 3
 
 
 @njit(cache=True, nogil=True)
-def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
-              sup_area, sup_refl, sup_alpha, sup_out, sup_in,
-              sub_area, sub_refl, sub_alpha, sub_out, sub_in,
-              lip_mode, lip_coefs, rad_state, const, noise, mem, out, work):
-    """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[0:n].
+def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, sup_co, sup_w, sub_n, sub_co, sub_w,
+              lip_mode, lip_coefs, rad_state, const, noise, mem, out, pre):
+    """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[:, 0:n].
 
     drive (m, N_DRIVE): posture drive sampled at drive_rate_Hz from drive_t0_s, covering the
-    block.  gstate (6,), rp (12,), waves, rad_state (2,), mem (N_MEM,) carry over between
-    blocks.  work: (6, >= 8) scratch for the RK4 stages (row 5: the mechanics' constants).
+    block.  gstate (6,), rp (12,), the split waves sup_w and sub_w (tract.kernels layout),
+    rad_state (2,), mem (N_MEM,) carry over between blocks; sup_co and sub_co are the tubes'
+    split coefficients, sup_n and sub_n their numbers of sections.  pre: (N_PRE,) scratch.
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sr = const[C_SR]
     dt = 1.0 / sr
     rho = const[C_RHO]
     c = const[C_C]
-    z_sup = rho * c / sup_area[0]
-    z_sub = rho * c / sub_area[0]
-    z_lip = rho * c / sup_area[sup_area.shape[0] - 1]
-    n_sup = sup_area.shape[0]
-    n_sub = sub_area.shape[0]
+    a_sup = const[C_ASUP]
+    a_sub = const[C_ASUB]
+    z_sup = rho * c / a_sup
+    z_sub = rho * c / a_sub
+    z_lip = rho * c / const[C_ALIP]
     m = drive.shape[0]
     a2, a1, b2, b1 = lip_coefs[0], lip_coefs[1], lip_coefs[2], lip_coefs[3]
     rad_gain = rho / (2.0 * math.pi * const[C_MIC])
     rec2 = const[C_REC] * const[C_REC]
-    k1 = work[0]
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    tmp = work[4]
-    pre = work[5]
+    r_lung = const[C_RLUNG]
+    a_sup_in0 = sup_co[TK.C_AE, 0]  # attenuation of the first sections (the in-waves reaching the glottis)
+    a_sub_in0 = sub_co[TK.C_AE, 0]
     mu = const[C_MU] * const[C_VISC]  # air viscosity in the glottis model (0: Bernoulli flow only)
     for s in range(n):
         # ---- 1. posture drive at this sample (linear interpolation) -------------------------
@@ -107,19 +109,21 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
         # ---- 3. masses, under last sample's pressures ------------------------------------------
         ps = mem[M_PS]
         pe = mem[M_PE]
-        if GK.step(gstate, rp, ps, pe, sup_area[0], gp, rho, mu, dt, k1, k2, k3, k4, tmp, pre) != 0:
+        status, f_l, f_u = GK.step_forces(gstate, rp, ps, pe, a_sup, gp, rho, mu, dt, pre)
+        if status != 0:
             return STATUS_GLOTTIS, s
-        au, al, contact, pg = GK.observe(gstate, rp, ps, pe, sup_area[0], gp, rho, mu)
+        pg = (f_l + f_u) / (rp[GK.R_L] * rp[GK.R_T])  # mean intraglottal pressure over the sample
+        au, al, contact = GK.areas(gstate, rp)  # the glottis at the end of the sample
         ag = au if au < al else al
 
         # ---- 4. interactive glottal flow (Titze 1984) + aspiration noise ---------------------
         a_flow = ag + a_pgo
-        p_inc_sub = sub_alpha[0] * sub_in[0]
-        p_inc_epi = sup_alpha[0] * sup_in[0]
+        p_inc_sub = a_sub_in0 * sub_w[TK.W_IE, 0]
+        p_inc_epi = a_sup_in0 * sup_w[TK.W_IE, 0]
         r_visc = 0.0
         if a_flow > 0.0 and mu > 0.0:
             r_visc = GK.slit_viscous_resistance(al + a_pgo, au + a_pgo, rp[GK.R_L], rp[GK.R_T], mu)
-        U = TK.glottal_flow(p_inc_sub, p_inc_epi, a_flow, sub_area[0], sup_area[0], rho, c, r_visc)
+        U = TK.glottal_flow(p_inc_sub, p_inc_epi, a_flow, a_sub, a_sup, rho, c, r_visc)
         re = rho * abs(U) / (const[C_MU] * rp[GK.R_L])
         if re * re > rec2:
             U += const[C_NGAIN] * (re * re - rec2) * noise[s]
@@ -127,41 +131,52 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp,
             return STATUS_FLOW, s
 
         # ---- 5. tubes: glottis junction, two half-steps, lips and lungs -------------------------
-        sup_out[0] = p_inc_epi + z_sup * U
-        sub_out[0] = p_inc_sub - z_sub * U
-        p_sub = p_inc_sub + sub_out[0]
-        p_epi = p_inc_epi + sup_out[0]
-        TK.scatter(sup_out, sup_in, sup_refl, sup_alpha, 0)
-        TK.scatter(sub_out, sub_in, sub_refl, sub_alpha, 0)
+        o_epi = p_inc_epi + z_sup * U
+        o_sub = p_inc_sub - z_sub * U
+        sup_w[TK.W_OE, 0] = o_epi
+        sub_w[TK.W_OE, 0] = o_sub
+        p_epi = p_inc_epi + o_epi
+        p_sub = p_inc_sub + o_sub
+        TK.scatter_even(sup_w, sup_co, sup_n)
+        TK.scatter_even(sub_w, sub_co, sub_n)
         f_lip = 0.0
         b_lip = 0.0
-        if n_sup % 2 == 0:
-            f_lip, b_lip = TK.lips(sup_out, sup_in, sup_alpha, lip_mode, a2, a1, b2, b1, rad_state)
-        if n_sub % 2 == 0:
-            TK.lungs(sub_out, sub_in, sub_alpha, p_lung, const[C_RLUNG])
-        TK.scatter(sup_out, sup_in, sup_refl, sup_alpha, 1)
-        TK.scatter(sub_out, sub_in, sub_refl, sub_alpha, 1)
-        if n_sup % 2 == 1:
-            f_lip, b_lip = TK.lips(sup_out, sup_in, sup_alpha, lip_mode, a2, a1, b2, b1, rad_state)
-        if n_sub % 2 == 1:
-            TK.lungs(sub_out, sub_in, sub_alpha, p_lung, const[C_RLUNG])
+        if sup_n % 2 == 0:
+            f_lip, b_lip = TK.lips(sup_w, sup_co, sup_n, lip_mode, a2, a1, b2, b1, rad_state)
+        if sub_n % 2 == 0:
+            TK.lungs(sub_w, sub_co, sub_n, p_lung, r_lung)
+        TK.scatter_odd(sup_w, sup_co, sup_n)
+        TK.scatter_odd(sub_w, sub_co, sub_n)
+        if sup_n % 2 == 1:
+            f_lip, b_lip = TK.lips(sup_w, sup_co, sup_n, lip_mode, a2, a1, b2, b1, rad_state)
+        if sub_n % 2 == 1:
+            TK.lungs(sub_w, sub_co, sub_n, p_lung, r_lung)
 
         # ---- 6. outputs ---------------------------------------------------------------------------
         u_lip = (f_lip - b_lip) / z_lip
         p_out = rad_gain * (u_lip - mem[M_ULIP]) * sr  # p = rho/(2 pi r) dU/dt
         if not math.isfinite(p_out):
             return STATUS_TRACT, s
-        out[s, O_CONTACT] = contact
-        out[s, O_AREA] = a_flow
-        out[s, O_FLOW] = U
-        out[s, O_DFLOW] = (U - mem[M_U]) * sr
-        out[s, O_POUT] = p_out
-        out[s, O_PMOUTH] = f_lip + b_lip
-        out[s, O_PEPI] = p_epi
-        out[s, O_PGLOT] = pg
-        out[s, O_PSUB] = p_sub
-        out[s, O_XU] = gstate[GK.X_U]
-        out[s, O_XL] = gstate[GK.X_L]
+        out[O_CONTACT, s] = contact
+        out[O_AREA, s] = a_flow
+        out[O_FLOW, s] = U
+        out[O_DFLOW, s] = (U - mem[M_U]) * sr
+        out[O_POUT, s] = p_out
+        out[O_PMOUTH, s] = f_lip + b_lip
+        out[O_PEPI, s] = p_epi
+        out[O_PGLOT, s] = pg
+        out[O_PSUB, s] = p_sub
+        out[O_XU, s] = gstate[GK.X_U]
+        out[O_XL, s] = gstate[GK.X_L]
+        out[O_XI02, s] = xi02
+        out[O_STRAIN, s] = eps
+        out[O_ATA, s] = a_ta
+        out[O_PSI02, s] = drive[j, DR_PSI02] + w * (drive[j + 1, DR_PSI02] - drive[j, DR_PSI02])
+        out[O_ANGLE, s] = drive[j, DR_ANGLE] + w * (drive[j + 1, DR_ANGLE] - drive[j, DR_ANGLE])
+        out[O_ACT, s] = drive[j, DR_ACT] + w * (drive[j + 1, DR_ACT] - drive[j, DR_ACT])
+        out[O_ALCA, s] = drive[j, DR_ALCA] + w * (drive[j + 1, DR_ALCA] - drive[j, DR_ALCA])
+        out[O_APCA, s] = drive[j, DR_APCA] + w * (drive[j + 1, DR_APCA] - drive[j, DR_APCA])
+        out[O_AIA, s] = drive[j, DR_AIA] + w * (drive[j + 1, DR_AIA] - drive[j, DR_AIA])
         mem[M_PS] = p_sub
         mem[M_PE] = p_epi
         mem[M_U] = U

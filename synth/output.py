@@ -1,110 +1,101 @@
 """``synth run`` outputs: audio.wav, signals.npz, figure.png, run.json, written atomically.
 
-Signals are streamed block by block into memory-mapped ``.npy`` files inside the temporary
-output folder and zipped (uncompressed) into ``signals.npz`` at the end, so memory stays bounded
-for long runs; the folder only becomes ``OUT`` once everything is written.
+Signals are streamed block by block straight into their places in ``signals.npz``
+(:mod:`synth.npzstream`: the archive is laid out before the run, since every size is known), so
+memory stays bounded for long runs and nothing is copied at the end; the folder only becomes
+``OUT`` once everything is written.  In the file the time axis ``t_s`` is float64 and every other
+signal float32 (24-bit mantissa: a relative resolution of 6e-8, far below the model's own
+accuracy), which halves what a long run writes; the Python API keeps float64.
 """
 
 from __future__ import annotations
 
-import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import soundfile as sf
 
 from .io import atomic_output_folder, write_json
-from .pipeline import SIGNAL_KEYS, build_model, run
+from .npzstream import NpzStream
+from .pipeline import KERNEL_ROWS, SIGNAL_KEYS, build_model, run
 from .provenance import provenance
 
 #: audio.wav is scaled so that its peak sits at -1 dBFS; the scale is recorded in run.json.
 PEAK_DBFS = -1.0
 
+#: min/max bins per signal kept for the figure (display._envelope); each column of the figure is
+#: about 600 pixels wide
+FIGURE_BINS = 4000
 
-#: points per signal kept for the figure (min and max per bin; see display._envelope)
-FIGURE_BINS = 10_000
+#: dtype of every signal in signals.npz but t_s
+SIGNAL_DTYPE = np.float32
 
 
 class DiskSink:
-    """Streams each signal into ``folder/<key>.npy`` by plain appends, block by block.
+    """Streams each signal into its entry of ``signals.npz`` block by block.
 
     Nothing of the run stays in memory: no memory map (its written pages would count as resident
     memory), and the figure's min/max envelopes are accumulated as the blocks arrive, so the
     figure never re-reads the signals.
     """
 
-    def __init__(self, folder: Path, n: int):
-        self.folder = Path(folder)
+    def __init__(self, path: Path, n: int, sr_Hz: float):
+        self.path = Path(path)
         self.n = n
-        self.files = {}
-        for k in SIGNAL_KEYS:
-            f = open(self.folder / f"{k}.npy", "wb")
-            np.lib.format.write_array_header_1_0(
-                f, {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float64)), "fortran_order": False, "shape": (n,)}
-            )
-            self.files[k] = f
+        self.sr_Hz = float(sr_Hz)
+        self.npz = NpzStream(self.path, {k: (np.float64 if k == "t_s" else SIGNAL_DTYPE, n) for k in SIGNAL_KEYS})
+        self.rows = np.array([KERNEL_ROWS[k] for k in SIGNAL_KEYS[1:]])
         self.bin = max(1, int(np.ceil(n / FIGURE_BINS)))
         nb = int(np.ceil(n / self.bin))
-        self.lo = {k: np.full(nb, np.inf) for k in SIGNAL_KEYS}
-        self.hi = {k: np.full(nb, -np.inf) for k in SIGNAL_KEYS}
+        self.lo = np.full((len(self.rows), nb), np.inf)
+        self.hi = np.full((len(self.rows), nb), -np.inf)
         self.p_out_peak = 0.0
 
-    def write(self, i0: int, block: dict) -> None:
-        m = block["t_s"].size
+    def write(self, i0: int, t_s: np.ndarray, out: np.ndarray) -> None:
+        m = t_s.size
+        self.npz.append("t_s", t_s)
+        x = out[self.rows].astype(SIGNAL_DTYPE)  # (keys, m), in SIGNAL_KEYS order
+        for k, row in zip(SIGNAL_KEYS[1:], x):
+            self.npz.append(k, row)
         B = self.bin
         first, last = i0 // B, (i0 + m - 1) // B
         a0 = min(m, (first + 1) * B - i0)  # samples in the first (maybe partial) bin
         a1 = max(a0, last * B - i0)  # start of the last (maybe partial) bin
-        for k in SIGNAL_KEYS:
-            x = np.ascontiguousarray(block[k], dtype=np.float64)
-            self.files[k].write(memoryview(x))
-            lo, hi = self.lo[k], self.hi[k]
-            lo[first] = min(lo[first], x[:a0].min())
-            hi[first] = max(hi[first], x[:a0].max())
-            if last > first:
-                lo[last] = min(lo[last], x[a1:].min())
-                hi[last] = max(hi[last], x[a1:].max())
-            if a1 > a0:  # whole bins inside the block
-                seg = x[a0:a1].reshape(-1, B)
-                lo[first + 1:last] = seg.min(axis=1)
-                hi[first + 1:last] = seg.max(axis=1)
-        self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(block["p_out_Pa"]))))
+        lo, hi = self.lo, self.hi
+        lo[:, first] = np.minimum(lo[:, first], x[:, :a0].min(axis=1))
+        hi[:, first] = np.maximum(hi[:, first], x[:, :a0].max(axis=1))
+        if last > first:
+            lo[:, last] = np.minimum(lo[:, last], x[:, a1:].min(axis=1))
+            hi[:, last] = np.maximum(hi[:, last], x[:, a1:].max(axis=1))
+        if a1 > a0:  # whole bins inside the block
+            seg = x[:, a0:a1].reshape(x.shape[0], -1, B)
+            lo[:, first + 1:last] = seg.min(axis=2)
+            hi[:, first + 1:last] = seg.max(axis=2)
+        self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(out[KERNEL_ROWS["p_out_Pa"]]))))
 
     def envelopes(self) -> dict:
         """{key: (t, y)} min/max envelopes for the figure (times at the bin starts)."""
-        t0 = self.lo["t_s"]
-        out = {}
-        for k in SIGNAL_KEYS:
-            out[k] = (np.repeat(t0, 2), np.stack([self.lo[k], self.hi[k]], axis=1).ravel())
+        t0 = np.arange(self.lo.shape[1]) * self.bin / self.sr_Hz
+        tt = np.repeat(t0, 2)
+        out = {"t_s": (tt, tt.copy())}
+        for j, k in enumerate(SIGNAL_KEYS[1:]):
+            out[k] = (tt, np.stack([self.lo[j], self.hi[j]], axis=1).ravel().astype(np.float64))
         return out
 
+    def p_out_chunks(self, step: int = 1 << 20):
+        """The radiated pressure as written, a chunk at a time (plain reads, no memory map)."""
+        e = self.npz.index["p_out_Pa"]
+        with open(self.path, "rb") as f:
+            for k in range(0, self.n, step):
+                m = min(step, self.n - k)
+                f.seek(e["data"] + k * e["dtype"].itemsize)
+                yield np.fromfile(f, dtype=e["dtype"], count=m).astype(np.float64)
+
     def close(self) -> None:
-        for f in self.files.values():
-            f.close()
-        self.files = {}
+        self.npz.close()
 
-    def close_into_npz(self, path: Path) -> None:
-        self.close()
-        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
-            for k in SIGNAL_KEYS:
-                src = self.folder / f"{k}.npy"
-                info = zipfile.ZipInfo(f"{k}.npy", date_time=(1980, 1, 1, 0, 0, 0))  # reproducible bytes
-                with open(src, "rb") as fi, z.open(info, "w", force_zip64=True) as fo:
-                    shutil.copyfileobj(fi, fo, 1 << 20)
-                src.unlink()
-
-
-def _npy_chunks(path: Path, step: int = 1 << 20):
-    """The float64 samples of an .npy file, a chunk at a time (plain reads, no memory map)."""
-    with open(path, "rb") as f:
-        np.lib.format.read_magic(f)
-        np.lib.format.read_array_header_1_0(f)
-        while True:
-            b = f.read(step * 8)
-            if not b:
-                return
-            yield np.frombuffer(b, dtype=np.float64)
+    def abort(self) -> None:
+        self.npz.abort()
 
 
 def write_wav(path: Path, chunks, peak_Pa: float, sr_Hz: int) -> float:
@@ -124,12 +115,15 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
 
     model = build_model(cfg, activation)
     with atomic_output_folder(out, force) as tmp:
-        sink = DiskSink(tmp, model.n_samples)
-        summary = run(model, sink, progress=progress)
+        sink = DiskSink(tmp / "signals.npz", model.n_samples, model.sr_Hz)
+        try:
+            summary = run(model, sink, progress=progress)
+        except BaseException:
+            sink.abort()
+            raise
         sink.close()
-        full_scale = write_wav(tmp / "audio.wav", _npy_chunks(tmp / "p_out_Pa.npy"), sink.p_out_peak, model.sr_Hz)
+        full_scale = write_wav(tmp / "audio.wav", sink.p_out_chunks(), sink.p_out_peak, model.sr_Hz)
         display.plot_run(sink.envelopes(), model, tmp / "figure.png", extra=figure_extra)
-        sink.close_into_npz(tmp / "signals.npz")
         if extra_files is not None:
             extra_files(tmp)
         prov = provenance(

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal as sps
 
+from corpora import filters
 import glottis
 import glottis.kernels as GK
 import posture
@@ -32,11 +32,15 @@ SIGNAL_KEYS = (
     "p_epi_Pa", "p_glottis_Pa", "p_sub_Pa", "xi02_m", "psi02_m", "strain", "glottal_angle_deg",
     "activation_CT", "activation_TA", "activation_LCA", "activation_PCA", "activation_IA",
 )  # fmt: skip
-_KERNEL_COLUMNS = {
+#: signals.npz key -> row of the kernel's output block (every key but t_s)
+KERNEL_ROWS = {
     "contact_area_m2": SK.O_CONTACT, "glottal_area_m2": SK.O_AREA, "flow_m3_s": SK.O_FLOW,
     "dflow_m3_s2": SK.O_DFLOW, "p_out_Pa": SK.O_POUT, "p_mouth_Pa": SK.O_PMOUTH, "p_epi_Pa": SK.O_PEPI,
-    "p_glottis_Pa": SK.O_PGLOT, "p_sub_Pa": SK.O_PSUB,
+    "p_glottis_Pa": SK.O_PGLOT, "p_sub_Pa": SK.O_PSUB, "xi02_m": SK.O_XI02, "psi02_m": SK.O_PSI02,
+    "strain": SK.O_STRAIN, "glottal_angle_deg": SK.O_ANGLE, "activation_CT": SK.O_ACT, "activation_TA": SK.O_ATA,
+    "activation_LCA": SK.O_ALCA, "activation_PCA": SK.O_APCA, "activation_IA": SK.O_AIA,
 }  # fmt: skip
+assert set(KERNEL_ROWS) | {"t_s"} == set(SIGNAL_KEYS)
 _DIVERGED_QUANTITY = {
     SK.STATUS_GLOTTIS: "vocal-fold mass displacement",
     SK.STATUS_FLOW: "glottal flow",
@@ -134,28 +138,36 @@ class NoiseSource:
         self.rng = np.random.default_rng(seed)
         lo, hi = band_Hz
         hi = min(hi, 0.45 * sr_Hz)
-        self.sos = sps.butter(2, [lo, hi], btype="bandpass", fs=sr_Hz, output="sos")
+        self.sos = filters.butter_sos(2, [lo, hi], "bandpass", sr_Hz)
         self.zi = np.zeros((self.sos.shape[0], 2))
         imp = np.zeros(int(sr_Hz))
         imp[0] = 1.0
-        self.gain = 1.0 / math.sqrt(np.sum(sps.sosfilt(self.sos, imp) ** 2))
+        self.gain = 1.0 / math.sqrt(np.sum(filters.sosfilt(self.sos, imp) ** 2))
 
     def draw(self, n: int) -> np.ndarray:
         white = self.rng.standard_normal(n)
-        y, self.zi = sps.sosfilt(self.sos, white, zi=self.zi)
+        y, self.zi = filters.sosfilt(self.sos, white, self.zi)
         return np.ascontiguousarray(y * self.gain)
 
 
 class MemorySink:
-    """Collects every signal in memory (the Python API)."""
+    """Collects the signals in memory (the Python API): all of them, or only ``keys``."""
 
-    def __init__(self, n: int):
-        self.arrays = {k: np.empty(n) for k in SIGNAL_KEYS}
+    def __init__(self, n: int, keys=None):
+        keys = SIGNAL_KEYS if keys is None else tuple(keys)
+        unknown = sorted(set(keys) - set(SIGNAL_KEYS))
+        if unknown:
+            raise InputError(f"unknown signals {unknown}; the signals are {', '.join(SIGNAL_KEYS)}")
+        self.arrays = {k: np.empty(n) for k in SIGNAL_KEYS if k in keys}
+        self.rows = {k: KERNEL_ROWS[k] for k in self.arrays if k != "t_s"}
 
-    def write(self, i0: int, block: dict) -> None:
-        n = block["t_s"].size
-        for k in SIGNAL_KEYS:
-            self.arrays[k][i0:i0 + n] = block[k]
+    def write(self, i0: int, t_s: np.ndarray, out: np.ndarray) -> None:
+        """One block: its times and the kernel's output rows (see KERNEL_ROWS)."""
+        n = t_s.size
+        if "t_s" in self.arrays:
+            self.arrays["t_s"][i0:i0 + n] = t_s
+        for k, row in self.rows.items():
+            self.arrays[k][i0:i0 + n] = out[row, :n]
 
 
 def _posture_initial_state(model: Model) -> np.ndarray:
@@ -167,16 +179,66 @@ def _posture_initial_state(model: Model) -> np.ndarray:
 
 
 def _drive(track: posture.PostureTrack, model: Model) -> np.ndarray:
+    """The posture track as the kernel's control-rate drive (rows: posture steps).  The kernel
+    interpolates it linearly to the audio rate, for the glottis and for the output signals."""
     d = np.empty((track.t_s.size, SK.N_DRIVE))
+    act = track.activation
     d[:, SK.DR_XI02] = track.xi02_m
     d[:, SK.DR_STRAIN] = track.strain
-    d[:, SK.DR_ATA] = track.activation[:, posture.MUSCLES.index("TA")]
+    d[:, SK.DR_ATA] = act[:, posture.MUSCLES.index("TA")]
     d[:, SK.DR_SMUC] = track.stress_Pa("MUC")
     d[:, SK.DR_SLIG] = track.stress_Pa("LIG")
     d[:, SK.DR_STA] = track.stress_Pa("TA")
     d[:, SK.DR_APGO] = track.posterior_area_m2
     d[:, SK.DR_PLUNG] = model.lung_pressure_Pa(track.t_s)
+    d[:, SK.DR_PSI02] = track.psi02_m
+    # glottal angle of the membranous glottis the glottis model sees (rest length x (1 + strain))
+    Lg0 = model.glottis_params.rest_length_m
+    d[:, SK.DR_ANGLE] = np.degrees(2.0 * np.arctan2(np.maximum(track.xi02_m, 0.0), Lg0 * (1.0 + track.strain)))
+    for col, m in ((SK.DR_ACT, "CT"), (SK.DR_ALCA, "LCA"), (SK.DR_APCA, "PCA"), (SK.DR_AIA, "IA")):
+        d[:, col] = act[:, posture.MUSCLES.index(m)]
     return d
+
+
+class KernelState:
+    """What the coupled kernel carries from block to block for one model (glottis state,
+    tract waves, lip radiation, last pressures and flow) and its constant arrays."""
+
+    def __init__(self, model: Model):
+        tp = model.tract_params
+        sr = model.sr_Hz
+        self.gp = model.glottis_params.kernel_args()
+        self.gstate = np.zeros(GK.N_STATE)
+        self.rp = np.zeros(GK.N_RULES)
+        self.sup_n, self.sub_n = model.supra.n_sections, model.sub.n_sections
+        self.sup_co, self.sub_co = model.supra.coefs, model.sub.coefs
+        self.sup_w, self.sub_w = model.supra.zero_waves(), model.sub.zero_waves()
+        self.rad_state = np.zeros(2)
+        self.mem = np.zeros(SK.N_MEM)
+        self.pre = np.zeros(GK.N_PRE)
+        self.lip_mode = TK.LIPS_RADIATION if tp.lip_radiation else TK.LIPS_OPEN
+        self.lip = np.array(TK.lip_radiation_coefficients(model.supra.area_m2[-1], float(sr), tp.sound_speed_m_s))
+        c = np.zeros(SK.N_CONST)
+        c[SK.C_RHO] = tp.air_density_kg_m3
+        c[SK.C_C] = tp.sound_speed_m_s
+        c[SK.C_MU] = tp.air_viscosity_Pa_s
+        c[SK.C_RLUNG] = tp.lung_reflection
+        c[SK.C_REC] = tp.aspiration_reynolds_critical
+        c[SK.C_NGAIN] = tp.aspiration_gain_m3_s
+        c[SK.C_MIC] = tp.mic_distance_m
+        c[SK.C_SR] = float(sr)
+        c[SK.C_VISC] = 1.0 if tp.viscous_flow else 0.0
+        c[SK.C_ASUP] = model.supra.area_m2[0]
+        c[SK.C_ASUB] = model.sub.area_m2[0]
+        c[SK.C_ALIP] = model.supra.area_m2[-1]
+        self.const = c
+
+    def run(self, i0: int, n: int, drive: np.ndarray, drive_t0_s: float, drive_rate_Hz: float, noise: np.ndarray,
+            out: np.ndarray):
+        """Samples i0 .. i0 + n - 1 into out[:, :n] (out: (SK.N_OUT, >= n)); returns (status, k)."""
+        return SK.run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, self.gp, self.gstate, self.rp, self.sup_n,
+                            self.sup_co, self.sup_w, self.sub_n, self.sub_co, self.sub_w, self.lip_mode, self.lip,
+                            self.rad_state, self.const, noise, self.mem, out, self.pre)  # fmt: skip
 
 
 @translating
@@ -197,35 +259,14 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
     steps_per_block = max(1, int(round(block_s / dtp)))
     block_T = steps_per_block * dtp
 
-    # carried state
-    gstate = np.zeros(GK.N_STATE)
-    rp = np.zeros(GK.N_RULES)
-    sup_out = np.zeros(model.supra.area_m2.size)
-    sup_in = np.zeros_like(sup_out)
-    sub_out = np.zeros(model.sub.area_m2.size)
-    sub_in = np.zeros_like(sub_out)
-    rad_state = np.zeros(2)
-    mem = np.zeros(SK.N_MEM)
-    work = np.zeros((6, max(GK.N_STATE, GK.N_PRE)))
-    lip_mode = TK.LIPS_RADIATION if tp.lip_radiation else TK.LIPS_OPEN
-    lip = np.array(TK.lip_radiation_coefficients(model.supra.area_m2[-1], float(sr), tp.sound_speed_m_s))
-    const = np.zeros(SK.N_CONST)
-    const[SK.C_RHO] = tp.air_density_kg_m3
-    const[SK.C_C] = tp.sound_speed_m_s
-    const[SK.C_MU] = tp.air_viscosity_Pa_s
-    const[SK.C_RLUNG] = tp.lung_reflection
-    const[SK.C_REC] = tp.aspiration_reynolds_critical
-    const[SK.C_NGAIN] = tp.aspiration_gain_m3_s
-    const[SK.C_MIC] = tp.mic_distance_m
-    const[SK.C_SR] = float(sr)
-    const[SK.C_VISC] = 1.0 if tp.viscous_flow else 0.0
+    ks = KernelState(model)
     noise = NoiseSource(model.seed, sr, tp.aspiration_band_Hz)
     y = _posture_initial_state(model)
-    Lg0 = model.glottis_params.rest_length_m
 
     decim = max(1, int(round(1e-3 / dtp)))
     post_t, post_rows = [], []
     timing = {"posture_s": 0.0, "audio_s": 0.0, "io_s": 0.0}
+    out_buf = None
     k = 0
     i0 = 0
     with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
@@ -243,33 +284,17 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
             drive = np.ascontiguousarray(_drive(track, model))
             c1 = time.perf_counter()
             n = i1 - i0
-            out = np.empty((n, SK.N_OUT))
-            status, bad = SK.run_block(
-                i0, n, drive, t0, 1.0 / dtp, gp, gstate, rp,
-                model.supra.area_m2, model.supra.refl, model.supra.alpha, sup_out, sup_in,
-                model.sub.area_m2, model.sub.refl, model.sub.alpha, sub_out, sub_in,
-                lip_mode, lip, rad_state, const, noise.draw(n), mem, out, work,
-            )  # fmt: skip
+            if out_buf is None or out_buf.shape[1] < n:  # one buffer for every block (no page faults per block)
+                out_buf = np.empty((SK.N_OUT, n))
+            out = out_buf[:, :n]
+            status, bad = ks.run(i0, n, drive, t0, 1.0 / dtp, noise.draw(n), out_buf)
             c2 = time.perf_counter()
             if status != SK.STATUS_OK:
                 t_bad = (i0 + bad) / sr
                 q = _DIVERGED_QUANTITY[status]
                 raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
                                          t_s=t_bad, quantity=q)  # fmt: skip
-            t = np.arange(i0, i1) / sr
-            block = {"t_s": t}
-            for key, col in _KERNEL_COLUMNS.items():
-                block[key] = out[:, col]
-            xi02 = np.interp(t, track.t_s, track.xi02_m)
-            strain = np.interp(t, track.t_s, track.strain)
-            block["xi02_m"] = xi02
-            block["psi02_m"] = np.interp(t, track.t_s, track.psi02_m)
-            block["strain"] = strain
-            block["glottal_angle_deg"] = np.degrees(2.0 * np.arctan2(np.maximum(xi02, 0.0), Lg0 * (1.0 + strain)))
-            acts = model.activation.at(t)
-            for j, m in enumerate(posture.MUSCLES):
-                block[f"activation_{m}"] = acts[:, j]
-            sink.write(i0, block)
+            sink.write(i0, np.arange(i0, i1) / sr, out)
             if keep_posture:
                 post_t.append(track.t_s[:-1:decim])
                 post_rows.append(track.state[:-1:decim])
@@ -302,10 +327,12 @@ class SynthesisResult:
         return self.signals[key]
 
 
-def synthesize(cfg: dict, *, activation: posture.Activation | None = None, progress: bool | None = False) -> SynthesisResult:
-    """Run a (resolved) configuration in memory.  See :func:`synth.config.resolve`."""
+def synthesize(cfg: dict, *, activation: posture.Activation | None = None, progress: bool | None = False,
+               signals=None) -> SynthesisResult:
+    """Run a (resolved) configuration in memory.  See :func:`synth.config.resolve`.
+    ``signals``: the keys to keep (default: all of SIGNAL_KEYS)."""
     model = build_model(cfg, activation)
-    sink = MemorySink(model.n_samples)
+    sink = MemorySink(model.n_samples, signals)
     summary = run(model, sink, progress=progress, keep_posture=True)
     return SynthesisResult(model.sr_Hz, sink.arrays, model, summary["posture_t_s"], summary["posture_state"],
                            summary["timing"])  # fmt: skip

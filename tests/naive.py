@@ -306,11 +306,10 @@ def coupled_naive(n, drive, drive_rate, g, tp, sup_area, sub_area, sr, noise, li
         w = min(max(u - j, 0.0), 1.0)
         d = [drive[j][k] + w * (drive[j + 1][k] - drive[j][k]) for k in range(8)]
         r = gl_rules(d[1], d[2], d[0], d[3], d[4], d[5], g)
+        f1, f2 = gl_aero(y, r, ps, pe, sup_area[0], g, rho, mu)  # the forces over the sample: its p_glottis
         y = gl_rk4(y, r, ps, pe, sup_area[0], g, rho, mu, 1 / sr)
         au, cu, _, _ = gl_geometry(y[0], r["xiu"], r["L"])
         al, cl, _, _ = gl_geometry(y[2], r["xil"], r["L"])
-        f1, f2 = gl_forces(ps, pe, al, au, y[2] + r["xil"] / 2, y[0] + r["xiu"] / 2, cl, cu, r["L"], r["T"],
-                           r["zn"], sup_area[0], g.separation_ratio, g.closed_area_m2, rho, mu)  # fmt: skip
         a_flow = min(au, al) + d[6]
         rv = 12 * mu * r["L"] ** 2 * r["T"] * ((al + d[6]) + (au + d[6])) / (2 * (al + d[6]) ** 2 * (au + d[6]) ** 2) if a_flow > 0 and mu > 0 else 0.0
         ps_inc, pe_inc = alpha_sub[0] * bi[0], alpha_sup[0] * si[0]

@@ -89,7 +89,7 @@ def test_forces_are_continuous_as_the_glottis_closes():
 def test_forces_mechanics_and_step_match_twin(rng):
     dy = np.empty(6)
     pre = np.empty(GK.N_PRE)
-    work = [np.empty(6) for _ in range(4)] + [np.empty(6), np.empty(GK.N_PRE)]
+    work = [np.empty(GK.N_PRE)]
     for _ in range(300):
         args, rp = _random_rules(rng)
         r = gl_rules(*args, G)

@@ -63,8 +63,8 @@ class StatsSink:
     def __init__(self):
         self.minutes = {}
 
-    def write(self, i0, block):
-        t = block["t_s"]
+    def write(self, i0, t, out):
+        block = {k: out[row] for k, row in pipeline.KERNEL_ROWS.items()}
         m = int(t[0] // 60)
         st = self.minutes.setdefault(m, {"t": [], "c": [], "p2": 0.0, "n": 0, "umax": []})
         if len(st["t"]) < 5:  # 5 s of contact signal per minute is plenty for F0; copies, not views
@@ -159,5 +159,5 @@ def test_writing_to_disk_keeps_memory_flat(tmp_path):
         r = subprocess.run([sys.executable, "-c", code, str(cfg), str(out)], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr[-1000:]
         peaks[seconds] = float(r.stdout.strip().splitlines()[-1])
-        assert (out / "signals.npz").stat().st_size > seconds * 44100 * 8 * 19
+        assert (out / "signals.npz").stat().st_size > seconds * 44100 * (8 + 4 * 18)  # t_s float64, the rest float32
     assert peaks[60] - peaks[6] < 60, peaks

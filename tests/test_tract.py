@@ -62,13 +62,20 @@ def test_scatter_kernel_matches_junction_equations(rng):
     TK.reflection_coefficients(area, refl)
     alpha = rng.uniform(0.99, 1.0, area.size)
     out_w, in_w = rng.normal(size=area.size), rng.normal(size=area.size)
-    for parity in (0, 1, 0, 1):
-        o, i = out_w.copy(), in_w.copy()
-        for j in range(2 if parity == 0 else 1, area.size, 2):
-            o[j], i[j - 1] = kl_junction(alpha[j - 1] * out_w[j - 1], alpha[j] * in_w[j], area[j - 1], area[j])
-        TK.scatter(out_w, in_w, refl, alpha, parity)
-        np.testing.assert_allclose(out_w, o, rtol=1e-12, atol=1e-14)
-        np.testing.assert_allclose(in_w, i, rtol=1e-12, atol=1e-14)
+    co = TK.split_coefficients(refl, alpha)
+    for n in (area.size, area.size - 1):  # odd and even numbers of sections
+        o_w, i_w = out_w[:n].copy(), in_w[:n].copy()
+        w = TK.split_waves(o_w, i_w)
+        c = TK.split_coefficients(refl[:n], alpha[:n])
+        for parity in (0, 1, 0, 1):
+            o, i = o_w.copy(), i_w.copy()
+            for j in range(2 if parity == 0 else 1, n, 2):
+                o[j], i[j - 1] = kl_junction(alpha[j - 1] * o_w[j - 1], alpha[j] * i_w[j], area[j - 1], area[j])
+            TK.scatter(w, c, n, parity)
+            o_w, i_w = TK.merge_waves(w, n)
+            np.testing.assert_allclose(o_w, o, rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(i_w, i, rtol=1e-12, atol=1e-14)
+    assert co.shape == (4, (area.size + 1) // 2)
 
 
 def test_glottal_flow_kernel_matches_a_bisection_solve(rng):

@@ -120,6 +120,10 @@ def test_signals_have_the_documented_keys_and_rate(modal):
 def test_coupled_kernel_matches_plain_python_twin():
     """The whole audio-rate loop against tests/naive.coupled_naive, 1500 samples from rest,
     long enough for the folds to open, close and collide."""
+    import dataclasses
+
+    import synth.kernels as SK
+
     cfg = config.resolve({"duration_s": 0.04, "lungs": {"pressure_Pa": 1000.0, "onset_s": 0.0},
                           "activation": {"PCA": 0.0, "LCA": 0.0}})  # fmt: skip
     model = pipeline.build_model(cfg)
@@ -129,27 +133,14 @@ def test_coupled_kernel_matches_plain_python_twin():
     xi = 0.3e-3 * np.cos(2 * np.pi * 60 * t) ** 2  # a moving vocal process, into contact
     drive = np.stack([xi, 0.02 * np.sin(40 * t), 0.25 + 0 * t, 2e4 + 0 * t, 6e4 + 0 * t, 7e4 + 0 * t,
                       0.02e-4 + 0 * t, 1000 + 0 * t], axis=1)  # fmt: skip
+    drive = np.concatenate([drive, np.zeros((drive.shape[0], SK.N_DRIVE - drive.shape[1]))], axis=1)
     noise = np.random.default_rng(3).standard_normal(n)
-    import glottis.kernels as GK
-    import synth.kernels as SK
-    import tract.kernels as TK
-
     tp = model.tract_params
-    const = np.zeros(SK.N_CONST)
-    const[[SK.C_RHO, SK.C_C, SK.C_MU, SK.C_RLUNG, SK.C_REC, SK.C_NGAIN, SK.C_MIC, SK.C_SR, SK.C_VISC]] = [
-        tp.air_density_kg_m3, tp.sound_speed_m_s, tp.air_viscosity_Pa_s, tp.lung_reflection,
-        tp.aspiration_reynolds_critical, 1e-11, tp.mic_distance_m, 44100.0, 1.0]  # fmt: skip
-    sup, sub = model.supra, model.sub
-    out = np.empty((n, SK.N_OUT))
-    lip = np.array(TK.lip_radiation_coefficients(sup.area_m2[-1], 44100.0, tp.sound_speed_m_s))
-    status, _ = SK.run_block(
-        0, n, np.ascontiguousarray(drive), 0.0, rate, model.glottis_params.kernel_args(), np.zeros(6),
-        np.zeros(GK.N_RULES), sup.area_m2, sup.refl, sup.alpha, np.zeros(sup.area_m2.size),
-        np.zeros(sup.area_m2.size), sub.area_m2, sub.refl, sub.alpha, np.zeros(sub.area_m2.size),
-        np.zeros(sub.area_m2.size), TK.LIPS_RADIATION, lip, np.zeros(2), const, noise, np.zeros(SK.N_MEM), out,
-        np.zeros((6, 8)),
-    )  # fmt: skip
+    ks = pipeline.KernelState(dataclasses.replace(model, tract_params=tp.replace(aspiration_gain_m3_s=1e-11)))
+    out = np.empty((SK.N_OUT, n))
+    status, _ = ks.run(0, n, np.ascontiguousarray(drive), 0.0, rate, noise, out)
     assert status == 0
+    sup, sub = model.supra, model.sub
     ref = coupled_naive(n, drive.tolist(), rate, model.glottis_params, tp.replace(aspiration_gain_m3_s=1e-11),
                         list(sup.area_m2), list(sub.area_m2), 44100.0, noise)  # fmt: skip
     assert max(ref["contact"]) > 0 and max(ref["area"]) > 1e-6  # the run exercises contact and flow
@@ -159,10 +150,10 @@ def test_coupled_kernel_matches_plain_python_twin():
                      ("p_mouth", SK.O_PMOUTH), ("p_epi", SK.O_PEPI), ("p_sub", SK.O_PSUB), ("p_glot", SK.O_PGLOT)]:
         r = np.array(ref[key])
         # sample by sample to 1e-10 through the first light contacts ...
-        np.testing.assert_allclose(out[:first_contact, col], r[:first_contact], rtol=1e-10,
+        np.testing.assert_allclose(out[col, :first_contact], r[:first_contact], rtol=1e-10,
                                    atol=1e-10 * np.abs(r).max(), err_msg=key)  # fmt: skip
         # ... then roundoff (1e-16) is amplified by the stiff cubic collision: a stated bound
-        assert np.max(np.abs(out[:, col] - r)) <= 1e-5 * np.ptp(r), key
+        assert np.max(np.abs(out[col] - r)) <= 1e-5 * np.ptp(r), key
 
 
 # ---------------------------------------------------------------------------------------------

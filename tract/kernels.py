@@ -16,6 +16,15 @@ Scattering at junction j (pressure waves), r = (A_{j-1} - A_j)/(A_{j-1} + A_j):
     f = alpha_{j-1} out[j-1],  b = alpha_j in[j],  psi = r (f - b)
     in[j-1] = b + psi,  out[j] = f + psi
 which conserves pressure and volume velocity (and hence energy when alpha = 1).
+
+Layout: a half-step touches only the junctions of one parity, and a junction of parity p reads
+the out-wave of the section on its left and the in-wave of the one on its right and writes the
+other two.  The waves are therefore kept split by section parity, ``w`` (4, M) with rows
+W_OE = out[0::2], W_OO = out[1::2], W_IE = in[0::2], W_IO = in[1::2] (M = ceil(N / 2)), and the
+coefficients likewise, ``co`` (4, M) with rows C_RE = refl[0::2], C_RO = refl[1::2],
+C_AE = alpha[0::2], C_AO = alpha[1::2]: each half-step is then one unit-stride loop that reads
+two rows and writes the other two, which the compiler vectorises (the interleaved stride-2 loop
+it could not).  :func:`split` and :func:`merge` convert.
 """
 
 from __future__ import annotations
@@ -46,18 +55,104 @@ def attenuation(area, dz_m, k_loss, out):
         out[j] = a if a > 0.0 else 0.0
 
 
+# rows of the split wave array w and the split coefficient array co
+W_OE, W_OO, W_IE, W_IO = 0, 1, 2, 3
+C_RE, C_RO, C_AE, C_AO = 0, 1, 2, 3
+
+
+def split(x_even_odd_source):
+    """(N,) -> (2, ceil(N/2)): rows x[0::2] and x[1::2] (the odd row padded with a zero)."""
+    import numpy as np
+
+    x = np.asarray(x_even_odd_source, dtype=np.float64)
+    m = (x.size + 1) // 2
+    out = np.zeros((2, m))
+    out[0, :] = x[0::2]
+    out[1, :x.size // 2] = x[1::2]
+    return out
+
+
+def merge(rows, n):
+    """Inverse of :func:`split`: (2, M) -> (N,)."""
+    import numpy as np
+
+    x = np.empty(n)
+    x[0::2] = rows[0, :(n + 1) // 2]
+    x[1::2] = rows[1, :n // 2]
+    return x
+
+
+def split_coefficients(refl, alpha):
+    """co (4, M) of a tube from its refl (N,) and alpha (N,)."""
+    import numpy as np
+
+    return np.ascontiguousarray(np.concatenate([split(refl), split(alpha)]))
+
+
+def split_waves(out_w, in_w):
+    """w (4, M) from the out- and in-waves (N,) of a tube."""
+    import numpy as np
+
+    return np.ascontiguousarray(np.concatenate([split(out_w), split(in_w)]))
+
+
+def merge_waves(w, n):
+    """(out_w, in_w), each (N,), from w (4, M)."""
+    return merge(w[0:2], n), merge(w[2:4], n)
+
+
+@njit(cache=True, inline="always")
+def scatter_even(w, co, n):
+    """Scatter the inner junctions j = 2, 4, ... <= n - 1 of a tube of n sections (in place)."""
+    oe = w[W_OE]
+    oo = w[W_OO]
+    ie = w[W_IE]
+    io = w[W_IO]
+    re = co[C_RE]
+    ae = co[C_AE]
+    ao = co[C_AO]
+    for i in range(1, (n + 1) // 2):  # junction 2i joins sections 2i - 1 (odd, i - 1) and 2i (even, i)
+        f = ao[i - 1] * oo[i - 1]
+        b = ae[i] * ie[i]
+        psi = re[i] * (f - b)
+        io[i - 1] = b + psi
+        oe[i] = f + psi
+
+
+@njit(cache=True, inline="always")
+def scatter_odd(w, co, n):
+    """Scatter the inner junctions j = 1, 3, ... <= n - 1 of a tube of n sections (in place)."""
+    oe = w[W_OE]
+    oo = w[W_OO]
+    ie = w[W_IE]
+    io = w[W_IO]
+    ro = co[C_RO]
+    ae = co[C_AE]
+    ao = co[C_AO]
+    for i in range(n // 2):  # junction 2i + 1 joins sections 2i (even, i) and 2i + 1 (odd, i)
+        f = ae[i] * oe[i]
+        b = ao[i] * io[i]
+        psi = ro[i] * (f - b)
+        ie[i] = b + psi
+        oo[i] = f + psi
+
+
 @njit(cache=True)
-def scatter(out_w, in_w, refl, alpha, parity):
-    """Scatter every inner junction j = parity, parity + 2, ... (1 <= j <= N - 1) in place."""
-    n = out_w.shape[0]
-    j = 2 if parity == 0 else 1
-    while j < n:
-        f = alpha[j - 1] * out_w[j - 1]
-        b = alpha[j] * in_w[j]
-        psi = refl[j] * (f - b)
-        in_w[j - 1] = b + psi
-        out_w[j] = f + psi
-        j += 2
+def scatter(w, co, n, parity):
+    """Scatter every inner junction of the given parity (0: even, 1: odd) in place."""
+    if parity == 0:
+        scatter_even(w, co, n)
+    else:
+        scatter_odd(w, co, n)
+
+
+@njit(cache=True, inline="always")
+def far_end(w, co, n):
+    """(row of the out-wave, row of the in-wave, index, alpha) of the last section n - 1."""
+    k = n - 1
+    if k % 2 == 0:
+        return W_OE, W_IE, k // 2, co[C_AE, k // 2]
+    return W_OO, W_IO, k // 2, co[C_AO, k // 2]
 
 
 @njit(cache=True)
@@ -77,14 +172,12 @@ def lip_radiation_coefficients(a_lip_m2, sr_Hz, c_m_s):
     return a2, a1, b2, b1
 
 
-@njit(cache=True)
-def lips(out_w, in_w, alpha, mode, a2, a1, b2, b1, rad_state):
-    """Far-end junction N of the supraglottal tube.  rad_state = [f_prev, b_prev] (updated).
-
-    Returns the arriving forward wave f and the reflected wave b (both at the lips).
-    """
-    n = out_w.shape[0]
-    f = alpha[n - 1] * out_w[n - 1]
+@njit(cache=True, inline="always")
+def lips(w, co, n, mode, a2, a1, b2, b1, rad_state):
+    """Far-end junction N of the supraglottal tube (n sections).  rad_state = [f_prev, b_prev]
+    (updated).  Returns the arriving forward wave f and the reflected wave b (both at the lips)."""
+    ro, ri, k, a = far_end(w, co, n)
+    f = a * w[ro, k]
     if mode == LIPS_RADIATION:
         b = (a2 * f + a1 * rad_state[0] + b1 * rad_state[1]) / b2
     elif mode == LIPS_OPEN:
@@ -93,17 +186,17 @@ def lips(out_w, in_w, alpha, mode, a2, a1, b2, b1, rad_state):
         b = f
     rad_state[0] = f
     rad_state[1] = b
-    in_w[n - 1] = b
+    w[ri, k] = b
     return f, b
 
 
-@njit(cache=True)
-def lungs(out_w, in_w, alpha, p_lung_Pa, r_lung):
+@njit(cache=True, inline="always")
+def lungs(w, co, n, p_lung_Pa, r_lung):
     """Far-end junction of the subglottal tube: a pressure source behind a termination of
     reflection r (LeTalker: in = 0.9 PL - 0.8 b, i.e. r = -0.8, (1 - r)/2 = 0.9), so that with a
     closed glottis the tracheal pressure settles at p_lung."""
-    n = out_w.shape[0]
-    in_w[n - 1] = r_lung * alpha[n - 1] * out_w[n - 1] + 0.5 * (1.0 - r_lung) * p_lung_Pa
+    ro, ri, k, a = far_end(w, co, n)
+    w[ri, k] = r_lung * a * w[ro, k] + 0.5 * (1.0 - r_lung) * p_lung_Pa
 
 
 @njit(cache=True)
@@ -135,36 +228,36 @@ def glottal_flow(p_inc_sub, p_inc_epi, a_g, a_sub, a_epi, rho, c, r_visc):
 
 
 @njit(cache=True)
-def energy(out_w, in_w, area):
-    """Sum of A (out^2 + in^2) over all sections (proportional to the stored acoustic energy)."""
+def energy(w, co_area, n):
+    """Sum of A (out^2 + in^2) over all n sections (proportional to the stored acoustic energy);
+    co_area: the areas split like the waves, (2, M) (:func:`split`)."""
     e = 0.0
-    for k in range(out_w.shape[0]):
-        e += area[k] * (out_w[k] * out_w[k] + in_w[k] * in_w[k])
+    for i in range((n + 1) // 2):
+        e += co_area[0, i] * (w[W_OE, i] * w[W_OE, i] + w[W_IE, i] * w[W_IE, i])
+    for i in range(n // 2):
+        e += co_area[1, i] * (w[W_OO, i] * w[W_OO, i] + w[W_IO, i] * w[W_IO, i])
     return e
 
 
 @njit(cache=True)
-def run_with_flow_source(area, alpha, refl, source_m3_s, rho, c, lip_mode, a2, a1, b2, b1,
-                         out_w, in_w, rad_state, lip_flow, lip_pressure, stored):
-    """Drive the supraglottal tube by a prescribed glottal flow (an ideal flow source at a
-    closed glottis), for the tract-alone checks.  Writes lip volume velocity, lip pressure and
-    the stored-energy measure per sample."""
-    n_sec = area.shape[0]
-    z0 = rho * c / area[0]
-    zl = rho * c / area[n_sec - 1]
+def run_with_flow_source(n_sec, area_split, co, z0, zl, source_m3_s, lip_mode, a2, a1, b2, b1,
+                         w, rad_state, lip_flow, lip_pressure, stored):
+    """Drive the supraglottal tube (n_sec sections; split coefficients co, split areas
+    area_split) by a prescribed glottal flow (an ideal flow source at a closed glottis), for the
+    tract-alone checks; z0, zl: rho c / A at the glottis and the lips.  Writes lip volume
+    velocity, lip pressure and the stored-energy measure per sample."""
     for i in range(source_m3_s.shape[0]):
         # half-step 0: glottis junction, even inner junctions, lips if N is even
-        in0 = alpha[0] * in_w[0]
-        out_w[0] = in0 + z0 * source_m3_s[i]
-        scatter(out_w, in_w, refl, alpha, 0)
+        w[W_OE, 0] = co[C_AE, 0] * w[W_IE, 0] + z0 * source_m3_s[i]
+        scatter_even(w, co, n_sec)
         if n_sec % 2 == 0:
-            f, b = lips(out_w, in_w, alpha, lip_mode, a2, a1, b2, b1, rad_state)
+            f, b = lips(w, co, n_sec, lip_mode, a2, a1, b2, b1, rad_state)
             lip_flow[i] = (f - b) / zl
             lip_pressure[i] = f + b
         # half-step 1: odd junctions, lips if N is odd
-        scatter(out_w, in_w, refl, alpha, 1)
+        scatter_odd(w, co, n_sec)
         if n_sec % 2 == 1:
-            f, b = lips(out_w, in_w, alpha, lip_mode, a2, a1, b2, b1, rad_state)
+            f, b = lips(w, co, n_sec, lip_mode, a2, a1, b2, b1, rad_state)
             lip_flow[i] = (f - b) / zl
             lip_pressure[i] = f + b
-        stored[i] = energy(out_w, in_w, area)
+        stored[i] = energy(w, area_split, n_sec)

@@ -25,6 +25,19 @@ class Tube:
     name: str
 
     @property
+    def n_sections(self) -> int:
+        return int(self.area_m2.size)
+
+    @property
+    def coefs(self) -> np.ndarray:
+        """refl and alpha split by section parity, (4, M), for the kernels."""
+        return K.split_coefficients(self.refl, self.alpha)
+
+    def zero_waves(self) -> np.ndarray:
+        """Split wave array (4, M) of a tube at rest."""
+        return np.zeros((4, (self.n_sections + 1) // 2))
+
+    @property
     def length_m(self) -> float:
         return self.area_m2.size * self.section_length_m
 
@@ -57,14 +70,13 @@ def impulse_response(af: AreaFunction, sr_Hz: float, n: int, params: TractParams
         source[0] = 1e-6
     src = np.ascontiguousarray(source, dtype=np.float64)
     a2, a1, b2, b1 = K.lip_radiation_coefficients(tube.area_m2[-1], sr_Hz, params.sound_speed_m_s)
-    out_w = np.zeros(tube.area_m2.size)
-    in_w = np.zeros(tube.area_m2.size)
     rad = np.zeros(2)
     u = np.zeros(src.size)
     p = np.zeros(src.size)
     e = np.zeros(src.size)
-    K.run_with_flow_source(tube.area_m2, tube.alpha, tube.refl, src, params.air_density_kg_m3,
-                           params.sound_speed_m_s, LIP_MODES[lips], a2, a1, b2, b1, out_w, in_w,
+    rc = params.air_density_kg_m3 * params.sound_speed_m_s
+    K.run_with_flow_source(tube.n_sections, K.split(tube.area_m2), tube.coefs, rc / tube.area_m2[0],
+                           rc / tube.area_m2[-1], src, LIP_MODES[lips], a2, a1, b2, b1, tube.zero_waves(),
                            rad, u, p, e)  # fmt: skip
     return {"lip_flow_m3_s": u, "lip_pressure_Pa": p, "stored": e, "tube": tube}
 

@@ -1,0 +1,102 @@
+"""An ``.npz`` written in place, block by block: every array's final size is known before the
+run starts, so the archive is laid out up front (one stored, uncompressed ZIP entry per array)
+and each block is written straight to its place with ``os.pwrite``.  Nothing is copied
+afterwards and nothing of the run is held in memory.
+
+The file is a standard ZIP64 archive (PKWARE APPNOTE 6.3.x, sections 4.3.7, 4.3.12, 4.3.14-16,
+4.5.3): ``numpy.load`` reads it, ``zipfile`` checks its CRCs.  Each entry's local header carries
+a ZIP64 extra field with its sizes, and the CRC-32 of every entry is accumulated as the blocks
+arrive (in order: blocks must be written in sequence for each array) and patched into the local
+headers when the file is closed, before the central directory is written.  Time stamps are fixed
+(1980-01-01), so the same arrays give the same bytes.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+_DOS_TIME, _DOS_DATE = 0, (0 << 9) | (1 << 5) | 1  # 1980-01-01 00:00:00
+_VERSION = 45  # 4.5: ZIP64
+
+
+def _npy_header(dtype: np.dtype, n: int) -> bytes:
+    """The .npy (format 1.0) header of a 1-D C-ordered array of n items, padded to 64 bytes."""
+    d = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (n,)}
+    body = repr(d).encode("latin1")
+    total = 10 + len(body) + 1
+    pad = (-total) % 64
+    body = body + b" " * pad + b"\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(body)) + body
+
+
+class NpzStream:
+    """Lay out ``path`` for arrays ``{name: (dtype, n)}`` and fill them by :meth:`append`."""
+
+    def __init__(self, path, arrays: dict):
+        self.path = Path(path)
+        self.entries = []  # (name, header offset, data offset, npy header length, total bytes, dtype)
+        self.fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        pos = 0
+        for name, (dtype, n) in arrays.items():
+            dtype = np.dtype(dtype)
+            fname = f"{name}.npy".encode("utf-8")
+            hdr = _npy_header(dtype, n)
+            size = len(hdr) + n * dtype.itemsize
+            local = self._local_header(fname, 0, size)
+            os.pwrite(self.fd, local + hdr, pos)
+            data_pos = pos + len(local) + len(hdr)
+            self.entries.append({"name": fname, "offset": pos, "data": data_pos, "size": size, "dtype": dtype,
+                                 "n": n, "filled": 0, "crc": zlib.crc32(hdr)})  # fmt: skip
+            pos = data_pos + n * dtype.itemsize
+        self.end = pos
+        self.index = {e["name"].decode()[:-4]: e for e in self.entries}
+
+    @staticmethod
+    def _local_header(fname: bytes, crc: int, size: int) -> bytes:
+        extra = struct.pack("<HHQQ", 0x0001, 16, size, size)  # ZIP64: uncompressed, compressed size
+        return struct.pack("<IHHHHHIIIHH", 0x04034B50, _VERSION, 0x0800, 0, _DOS_TIME, _DOS_DATE, crc,
+                           0xFFFFFFFF, 0xFFFFFFFF, len(fname), len(extra)) + fname + extra  # fmt: skip
+
+    def append(self, name: str, x: np.ndarray) -> None:
+        """Write the next len(x) items of array ``name`` (converted to its dtype)."""
+        e = self.index[name]
+        x = np.ascontiguousarray(x, dtype=e["dtype"])
+        if e["filled"] + x.size > e["n"]:
+            raise ValueError(f"{self.path}: {name} would get more than its {e['n']} items")
+        buf = memoryview(x).cast("B")
+        os.pwrite(self.fd, buf, e["data"] + e["filled"] * e["dtype"].itemsize)
+        e["crc"] = zlib.crc32(buf, e["crc"])
+        e["filled"] += x.size
+
+    def close(self) -> None:
+        """Patch the CRCs in, write the central directory and close.  Every array must be full."""
+        short = [e["name"].decode() for e in self.entries if e["filled"] != e["n"]]
+        if short:
+            self.abort()
+            raise ValueError(f"{self.path}: arrays not filled: {', '.join(short)}")
+        central = []
+        for e in self.entries:
+            os.pwrite(self.fd, struct.pack("<I", e["crc"]), e["offset"] + 14)
+            extra = struct.pack("<HHQQQ", 0x0001, 24, e["size"], e["size"], e["offset"])
+            central.append(struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, _VERSION, _VERSION, 0x0800, 0, _DOS_TIME,
+                                       _DOS_DATE, e["crc"], 0xFFFFFFFF, 0xFFFFFFFF, len(e["name"]), len(extra), 0,
+                                       0, 0, 0, 0xFFFFFFFF) + e["name"] + extra)  # fmt: skip
+        cd = b"".join(central)
+        cd_pos = self.end
+        k = len(self.entries)
+        z64_end = struct.pack("<IQHHIIQQQQ", 0x06064B50, 44, _VERSION, _VERSION, 0, 0, k, k, len(cd), cd_pos)
+        locator = struct.pack("<IIQI", 0x07064B50, 0, cd_pos + len(cd), 1)
+        eocd = struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, 0xFFFF, 0xFFFF, 0xFFFFFFFF, 0xFFFFFFFF, 0)
+        os.pwrite(self.fd, cd + z64_end + locator + eocd, cd_pos)
+        os.close(self.fd)
+        self.fd = None
+
+    def abort(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
