@@ -132,13 +132,24 @@ def _read_delimited(path: Path, rate):
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         raise ParameterError(f"{path}: not UTF-8 text") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
+    # the header is the first line that is neither blank nor a comment; the data follow it
+    pos = 0
+    first = None
+    while pos < len(text):
+        nl = text.find("\n", pos)
+        end = len(text) if nl < 0 else nl
+        line = text[pos:end]
+        pos = end + 1
+        if line.strip() and not line.lstrip().startswith("#"):
+            first = line.rstrip("\r")
+            break
+    if first is None:
         raise ParameterError(f"{path}: no data rows (only comments or blank lines)")
-    delim = "\t" if ("\t" in lines[0] or path.suffix.lower() in (".tsv", ".txt")) else ","
-    if delim == "," and ";" in lines[0] and "," not in lines[0]:
+    body = text[pos:]
+    delim = "\t" if ("\t" in first or path.suffix.lower() in (".tsv", ".txt")) else ","
+    if delim == "," and ";" in first and "," not in first:
         delim = ";"
-    header = [h.strip() for h in next(csv.reader([lines[0]], delimiter=delim))]
+    header = [h.strip() for h in next(csv.reader([first], delimiter=delim))]
 
     def is_number(s):
         try:
@@ -151,31 +162,30 @@ def _read_delimited(path: Path, rate):
         raise ParameterError(f"{path}: the first row must name the channels (e.g. time,PCA,CT,TA,LCA)")
     if len(set(h.lower() for h in header)) != len(header):
         raise ParameterError(f"{path}: duplicate column names in the header {header}")
-    vals = _fast_numeric(lines[1:], delim, len(header))
+    vals = _fast_numeric(body, delim, len(header))
     if vals is None:  # not a clean numeric table: the careful parser finds and names the problem
+        lines = [first] + [ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
         vals = _careful_numeric(path, rows, header)
     return _delimited_recording(path, vals, header, rate)
 
 
-def _fast_numeric(lines, delim, ncol):
-    """All data rows at once, by numpy; None if anything is irregular (then parse carefully)."""
-    if not lines:
-        return None
-    text = "\n".join(lines)
-    if any(c in text for c in "\"'"):
+def _fast_numeric(body: str, delim: str, ncol: int):
+    """All data rows at once, by numpy's C parser (``numpy.loadtxt``: comment and blank lines
+    skipped); None if anything is irregular (then the careful parser names the problem)."""
+    if not body.strip() or any(c in body for c in "\"'"):
         return None
     import warnings
 
-    with warnings.catch_warnings():  # numpy warns or raises when it meets a token it cannot read
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            flat = np.fromstring(text.replace(delim, " ").replace("\n", " "), sep=" ")
-        except ValueError:
+            vals = np.loadtxt(io.StringIO(body), delimiter=delim, comments="#", ndmin=2, dtype=np.float64)
+        except (ValueError, TypeError):
             return None
-    if flat.size != len(lines) * ncol:
+    if vals.ndim != 2 or vals.shape[1] != ncol or vals.shape[0] == 0:
         return None
-    return flat.reshape(len(lines), ncol)
+    return vals
 
 
 def _careful_numeric(path, rows, header):
