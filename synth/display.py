@@ -24,8 +24,10 @@ def _figure(w: float, h: float, constrained: bool = True) -> Figure:
 
 
 def save(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
+    """PNG at zlib level 3: a file about 10% larger than the default level 6, written in half
+    the time."""
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
     return path
 
 
@@ -147,12 +149,14 @@ def plot_run(tr, model, path, extra=None):
     the EMG envelopes and activations above, as Fig. 6.  ``tr``: {key: (t, y)} traces, already
     decimated (:func:`traces`, or the disk sink's envelopes)."""
     n_extra = 0 if extra is None else 2
-    fig = _figure(11.0, 9.0 + 2.6 * n_extra / 2)
-    gs = fig.add_gridspec(5 + n_extra, 2)
+    h = 9.0 + 2.6 * n_extra / 2
+    fig = _figure(11.0, h, constrained=False)  # a fixed layout: constrained layout costs a second draw
+    gs = fig.add_gridspec(5 + n_extra, 2, left=0.085, right=0.985, top=1 - 0.35 / h, bottom=0.5 / h, hspace=0.45,
+                          wspace=0.22)  # fmt: skip
     if extra is not None:
         ax = fig.add_subplot(gs[0, :])
         for name, (te, env) in extra["envelopes"].items():
-            ax.plot(te, env, label=name, color=MUSCLE_COLOURS.get(name, None), lw=0.9)
+            ax.plot(*_envelope(te, env, 8000), label=name, color=MUSCLE_COLOURS.get(name, None), lw=0.9)
         ax.set_ylabel("EMG envelope\n(normalised)")
         ax.set_title(extra.get("title", "EMG"), fontsize=9)
         ax.legend(fontsize=7, ncol=6, loc="upper right")
@@ -189,6 +193,9 @@ def plot_run(tr, model, path, extra=None):
         axes.append(ax)
     axes[3].set_xlabel("time (s)")
     axes[-1].set_xlabel("time (s)")
+    for ax in fig.axes:
+        ax.tick_params(labelsize=7)
+        ax.yaxis.set_major_locator(MaxNLocator(4))
     return save(fig, path, dpi=110)
 
 
@@ -279,31 +286,56 @@ def plot_sweep(table, exp, out) -> Path:
         v = r.get(key, "")
         return float(v) * scale if v not in ("", "true", "false") else (1.0 if v == "true" else np.nan)
 
-    fig = _figure(3.2 * len(factors) + 1, 2.0 * len(SWEEP_MEASURES), constrained=False)  # fast for many axes
-    fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.03, wspace=0.3, hspace=0.35)
-    axs = np.atleast_2d(fig.subplots(len(SWEEP_MEASURES), len(factors), squeeze=False, sharex="col", sharey="row"))
-    for j, fac in enumerate(factors):
+    import matplotlib
+
+    def limits(v):
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return -1.0, 1.0
+        lo, hi = float(v.min()), float(v.max())
+        pad = 0.06 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
+        return lo - pad, hi + pad
+
+    xs, xticks = [], []
+    for fac in factors:
         raw = [r[f"factor:{fac}"] for r in rows]
         try:
-            x = np.array([float(v) for v in raw])
-            ticks = None
+            xs.append(np.array([float(v) for v in raw]))
+            xticks.append(None)
         except ValueError:
             levels = sorted(set(raw))
-            x = np.array([levels.index(v) for v in raw], dtype=float)
-            ticks = levels
-        for i, (label, key, scale) in enumerate(SWEEP_MEASURES):
-            ax = axs[i, j]
-            y = np.array([value(r, key, scale) for r in rows])
-            ax.plot(x, y, "o", ms=3, alpha=0.7)
-            ax.yaxis.set_major_locator(MaxNLocator(3))
-            if ticks is not None:
-                ax.set_xticks(range(len(ticks)), ticks)
-            else:
-                ax.xaxis.set_major_locator(MaxNLocator(4))
-            if j == 0:
-                ax.set_ylabel(label, fontsize=7)
-            if i == len(SWEEP_MEASURES) - 1:
-                ax.set_xlabel(fac)
-            ax.tick_params(labelsize=7, labelbottom=i == len(SWEEP_MEASURES) - 1, labelleft=j == 0)
+            xs.append(np.array([levels.index(v) for v in raw], dtype=float))
+            xticks.append(levels)
+    ys = [np.array([value(r, key, scale) for r in rows]) for _, key, scale in SWEEP_MEASURES]
+    n_m, n_f = len(SWEEP_MEASURES), len(factors)
+    # one scale per row and per column, with tick marks only on the outer panels: the inner ones
+    # carry no ticks at all (matplotlib's ticks, not the points, are what make 44 panels slow)
+    with matplotlib.rc_context({"xtick.labelsize": 7, "ytick.labelsize": 7, "axes.labelsize": 8}):
+        fig = _figure(3.2 * n_f + 1, 2.0 * n_m, constrained=False)
+        fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.03, wspace=0.08, hspace=0.12)
+        gs = fig.add_gridspec(n_m, n_f)
+        for i, (label, _, _) in enumerate(SWEEP_MEASURES):
+            ylim = limits(ys[i])
+            for j, fac in enumerate(factors):
+                ax = fig.add_subplot(gs[i, j])
+                ax.plot(xs[j], ys[i], "o", ms=3, alpha=0.7)
+                ax.set_ylim(*ylim)
+                if xticks[j] is None:
+                    ax.set_xlim(*limits(xs[j]))
+                else:
+                    ax.set_xlim(-0.5, len(xticks[j]) - 0.5)
+                if j == 0:
+                    ax.yaxis.set_major_locator(MaxNLocator(3))
+                    ax.set_ylabel(label, fontsize=7)
+                else:
+                    ax.set_yticks([])
+                if i == n_m - 1:
+                    if xticks[j] is not None:
+                        ax.set_xticks(range(len(xticks[j])), xticks[j])
+                    else:
+                        ax.xaxis.set_major_locator(MaxNLocator(4))
+                    ax.set_xlabel(fac)
+                else:
+                    ax.set_xticks([])
     fig.suptitle(f"{len(rows)} runs: each measure against each factor")
     return save(fig, Path(out) / "measures_vs_factors.png", dpi=72)

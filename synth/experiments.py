@@ -38,6 +38,7 @@ import itertools
 import json
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -199,7 +200,7 @@ def run_one(exp: dict, run: dict) -> dict:
     row = {"run_id": run["run_id"], **{f"factor:{k}": v for k, v in run["factors"].items()}}
     try:
         cfg, act, peaks = build_run(exp, run["factors"], origin=f"run {run['run_id']}")
-        res = pipeline.synthesize(cfg, activation=act)
+        res = pipeline.synthesize(cfg, activation=act, signals=analysis.MEASURE_SIGNALS)
         row.update(analysis.run_measures(res.signals, pca_peaks_s=peaks["pca"], adductor_peaks_s=peaks["adductor"],
                                          max_syllables=exp["measures"]["max_syllables"]))  # fmt: skip
         row["status"] = "ok"
@@ -210,12 +211,24 @@ def run_one(exp: dict, run: dict) -> dict:
     return row
 
 
+def run_batch(exp: dict, runs: list) -> list:
+    """Several runs in one task (rows in the order of ``runs``): fewer, longer tasks keep the
+    scheduler's per-task work in the client process from competing with the runs."""
+    return [run_one(exp, r) for r in runs]
+
+
+def runs_per_task(n_runs: int, n_workers: int) -> int:
+    """About 25 tasks per worker, at most 8 runs each: enough tasks to balance the load, few
+    enough that scheduling costs little."""
+    return max(1, min(8, n_runs // (25 * max(1, n_workers))))
+
+
 def columns(exp: dict) -> list:
     from . import analysis
 
-    dummy = {"t_s": np.arange(10) / 1e3, "contact_area_m2": np.zeros(10), "p_out_Pa": np.ones(10),
-             "glottal_angle_deg": np.zeros(10), "glottal_area_m2": np.zeros(10), "flow_m3_s": np.zeros(10),
-             "dflow_m3_s2": np.zeros(10)}  # fmt: skip
+    dummy = {k: np.zeros(10) for k in analysis.MEASURE_SIGNALS}
+    dummy["t_s"] = np.arange(10) / 1e3
+    dummy["p_out_Pa"] = np.ones(10)
     measures = list(analysis.run_measures(dummy, max_syllables=exp["measures"]["max_syllables"]))
     return ["run_id"] + [f"factor:{k}" for k in sorted(exp["factors"])] + measures + ["status"]
 
@@ -295,19 +308,32 @@ def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> 
             with Progress(len(runs), "sweep", enabled=progress, unit="runs") as bar:
                 from distributed import as_completed
 
-                futures = [client.submit(run_one, exp, r, key=f"synth-run-{digest[:12]}-{r['run_id']}", pure=False)
-                           for r in runs]  # fmt: skip
+                k = runs_per_task(len(runs), len(client.scheduler_info().get("workers", {})))
+                batches = [runs[i:i + k] for i in range(0, len(runs), k)]
+                futures = [client.submit(run_batch, exp, b, key=f"synth-runs-{digest[:12]}-{b[0]['run_id']}-{len(b)}",
+                                         pure=False) for b in batches]  # fmt: skip
+                synced = time.monotonic()
                 for fut in as_completed(futures):
-                    row = fut.result()
-                    w.writerow([_fmt(row.get(c, "")) for c in cols])
-                    f.flush()
-                    os.fsync(f.fileno())
-                    done[row["run_id"]] = {c: _fmt(row.get(c, "")) for c in cols}
-                    bar.update(1)
+                    rows = fut.result()
+                    for row in rows:
+                        w.writerow([_fmt(row.get(c, "")) for c in cols])
+                        done[row["run_id"]] = {c: _fmt(row.get(c, "")) for c in cols}
+                    f.flush()  # a killed sweep keeps every finished row (the OS holds them) ...
+                    if time.monotonic() - synced > 1.0:  # ... and a crashed machine all but the last second's
+                        os.fsync(f.fileno())
+                        synced = time.monotonic()
+                    bar.update(len(rows))
     _write_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
+    import threading
+
     from . import display
 
+    # the cluster is no longer needed: it shuts down (mostly waiting on its processes) while the
+    # plots are drawn
+    stopper = threading.Thread(target=client_box.stop, daemon=True)
+    stopper.start()
     display.plot_sweep(table, exp, out)
+    stopper.join()
     failed = sum(1 for r in done.values() if not str(r.get("status", "")).startswith("ok"))
     return {"runs": len(done), "failed": failed, "table": str(table)}
 
@@ -336,7 +362,14 @@ class _client:
 
         from distributed import Client, LocalCluster
 
+        import dask
+
         logging.getLogger("distributed").setLevel(logging.ERROR)
+        # workers of our local cluster: no statistical profiler (it samples the task thread's stack
+        # every 10 ms, taking the GIL from the run) and a slower event-loop watchdog; Dask passes
+        # this configuration on to the worker processes it starts
+        dask.config.set({"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
+                         "distributed.worker.memory.monitor-interval": "1s"})  # fmt: skip
         try:
             if self.scheduler:
                 self.client = Client(self.scheduler, timeout="20s")
@@ -350,14 +383,22 @@ class _client:
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
             self.error = InputError(f"cannot reach the Dask scheduler {self.scheduler or '(local)'}: {exc}")
+        except Exception as exc:  # e.g. worker processes that fail to start
+            where = self.scheduler or "(local cluster)"
+            self.error = SynthError(f"the Dask cluster {where} did not start: {type(exc).__name__}: {exc}")
 
     def get(self):
         if self.error is not None:
             raise self.error
+        if self.client is None:
+            raise SynthError("the Dask cluster did not start")
         return self.client
 
     def stop(self):
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        """Close the client and the local cluster (idempotent)."""
+        client, cluster = self.client, self.cluster
+        self.client = self.cluster = None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
