@@ -24,8 +24,8 @@ def _figure(w: float, h: float, constrained: bool = True) -> Figure:
 
 
 def save(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
-    """PNG at zlib level 3: a file about 10% larger than the default level 6, written in half
-    the time."""
+    """PNG at zlib level 3: for the run figure about the size of the default level 6 (within
+    1%) and 0.04 s quicker to write."""
     path = Path(path)
     fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
     return path
