@@ -3,15 +3,18 @@
 
     python benchmarks/bench_anchors.py [--anchor-python /path/to/other/venv/bin/python] [--json]
 
-* ours: ``synth run`` of the bundled |hi-hi-hi| (2.4 s, EMG in, all outputs written) and the
-  in-memory synthesis of 10 s of modal /i/ (posture, glottis, tract), median of 5 after a warm-up;
+* ours: ``synth run`` of the bundled |hi-hi-hi| (2.4 s, EMG in, all outputs written), 60 s of
+  speech from EMG with all outputs written (as ``synth bench``), and the in-memory synthesis of
+  10 s of modal /i/ (posture, glottis, tract), medians after a warm-up;
 * Praat's articulatory synthesizer (through parselmouth, installed with this project): a 1 s
   Artword with Interarytenoid, Lungs and LevatorPalatini targets on a 2-mass Speaker, at
   22.05 kHz with 25x oversampling, the settings anchors.md names;
 * VocalTractLab and pyLeTalker, when ``--anchor-python`` names an interpreter of another
-  environment that has them (``pip install vocaltractlab pyyaml pyLeTalker``; GPL, so kept out of
-  this project's environment): VTL synthesises its bundled "hi hi hi"-like gestural score,
-  pyLeTalker 1 s of /a/.  Anchors that are not installed are reported as such.
+  environment that has them (GPL, so kept out of this project's environment):
+  ``python -m venv anchors && anchors/bin/pip install pyLeTalker vocaltractlab-cython``
+  (``vocaltractlab-cython`` is the C++ backend of the ``vocaltractlab`` package, whose front end
+  pulls in torch).  VTL synthesises a 2.5 s vowel sequence with ``synth_block`` (anchors.md's
+  second VTL row), pyLeTalker 1 s of /a/.  Anchors that are not installed are reported as such.
 
 Realtime factor = seconds of audio / seconds of wall time; rates differ (Praat 22.05 kHz, ours
 44.1 kHz), so the factor per output sample is also printed (``per_sample_ratio`` = ours / theirs
@@ -54,7 +57,16 @@ def ours(repeat):
             emgrun.write_emg_run(Path(tmp) / "o", c2, a2, rec=r2, force=True, progress=False)
 
         th = median_time(hihihi, repeat)
-    return {"synthesis_10s_rtf": 10.0 / t10, "hihihi_with_outputs_rtf": 2.4 / th, "sr_Hz": 44100}
+        # what issue 7 compares: 60 s of speech from EMG, every output written (as synth bench)
+        from synth import bench
+
+        tmpp = Path(tmp)
+        bench._tiled_emg(tmpp / "emg60.csv", 25)
+        bench._config_60s(tmpp / "cfg60.toml", 60.0)
+        t60 = median_time(lambda: bench._time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long"),
+                          max(1, repeat // 2))  # fmt: skip
+    return {"synthesis_10s_rtf": 10.0 / t10, "hihihi_with_outputs_rtf": 2.4 / th, "run_60s_with_outputs_rtf": 60.0 / t60,
+            "sr_Hz": 44100}  # fmt: skip
 
 
 PRAAT_SCRIPT = """
@@ -77,24 +89,31 @@ ts.sort(); print(ts[len(ts) // 2])
 """
 
 VTL_SCRIPT = """
-import time, vocaltractlab as vtl
+import time, numpy as np, vocaltractlab_cython as vtl
+# anchors.md's second VTL row: synth_block of a vowel sequence, 2.5 s at 44.1 kHz (the backend
+# of the vocaltractlab package; its front end needs torch only to write audio files)
+c = vtl.get_constants()
+a, i = np.asarray(vtl.get_shape('a', 'tract')), np.asarray(vtl.get_shape('i', 'tract'))
+g = np.asarray(vtl.get_shape('modal', 'glottis'))
+n = int(2.5 * c['sr_audio'] / c['n_samples_per_state'])
+w = 0.5 - 0.5 * np.cos(np.linspace(0, 4 * np.pi, n))[:, None]
+tract, glot = (1 - w) * a + w * i, np.tile(g, (n, 1))
+audio = vtl.synth_block(tract, glot)
 ts = []
-for _ in range({repeat} + 1):
-    t = time.perf_counter()
-    audio = vtl.gesture_file_to_audio(vtl.get_example_gesture_file() if hasattr(vtl, 'get_example_gesture_file') else None)
-    ts.append(time.perf_counter() - t)
-ts = sorted(ts[1:]); print(ts[len(ts) // 2], len(audio) / 44100)
+for _ in range({repeat}):
+    t = time.perf_counter(); audio = vtl.synth_block(tract, glot); ts.append(time.perf_counter() - t)
+ts.sort(); print(ts[len(ts) // 2], len(audio) / c['sr_audio'])
 """
 
 LETALKER_SCRIPT = """
 import time, letalker as lt
-def run():
-    return lt.sim(44100, lt.LeTalkerVocalFolds(), lt.LeTalkerVocalTract('aa'), lt.LeTalkerLips())
-run()
+def run():  # 1 s of /a/: the default body-cover folds, the 'aa' tract, 800 Pa lungs, 44.1 kHz
+    return lt.sim(44100, lt.LeTalkerVocalFolds(), 'aa', lungs=800.0, return_results=False)
+x = run()
 ts = []
 for _ in range({repeat}):
-    t = time.perf_counter(); run(); ts.append(time.perf_counter() - t)
-ts.sort(); print(ts[len(ts) // 2], 1.0)
+    t = time.perf_counter(); x = run(); ts.append(time.perf_counter() - t)
+ts.sort(); print(ts[len(ts) // 2], len(x) / 44100)
 """
 
 
@@ -130,17 +149,20 @@ def main():
             per_sample = r["rtf"] * r.get("sr_Hz", 44100) / 44100
             r["ratio_ours_synthesis_per_sample"] = base / per_sample
             r["ratio_ours_hihihi_with_outputs"] = res["ours"]["hihihi_with_outputs_rtf"] / per_sample
+            r["ratio_ours_60s_with_outputs"] = res["ours"]["run_60s_with_outputs_rtf"] / per_sample
     if a.json:
         print(json.dumps(res, indent=2))
         return
     o = res["ours"]
     print(f"ours: synthesis (10 s modal /i/, in memory) {o['synthesis_10s_rtf']:.1f}x realtime; "
-          f"bundled |hi-hi-hi| with all outputs {o['hihihi_with_outputs_rtf']:.1f}x")
+          f"bundled |hi-hi-hi| with all outputs {o['hihihi_with_outputs_rtf']:.1f}x; "
+          f"60 s from EMG with all outputs {o['run_60s_with_outputs_rtf']:.1f}x")
     for name in ("praat_articulatory", "vocaltractlab", "pyletalker"):
         r = res[name]
         if r.get("status") == "ok":
             print(f"{name}: {r['rtf']:.2f}x realtime; ours is {r['ratio_ours_synthesis_per_sample']:.0f}x faster per "
-                  f"output sample (synthesis), {r['ratio_ours_hihihi_with_outputs']:.1f}x (|hi-hi-hi| with outputs)")
+                  f"output sample (synthesis), {r['ratio_ours_60s_with_outputs']:.0f}x (60 s with outputs), "
+                  f"{r['ratio_ours_hihihi_with_outputs']:.1f}x (|hi-hi-hi| with outputs)")
         else:
             print(f"{name}: {r['status']}")
 

@@ -6,7 +6,8 @@
   and writing every output (audio.wav, signals.npz, emg.npz, figure.png, run.json);
 * compile_s: numba compile time, from a first run in a fresh process with an empty cache minus
   the same run with the cache warm;
-* cold_run_s: a fresh process running the bundled case with a warm cache (what a user waits);
+* cold_run_hihihi_s: a fresh process running the bundled case with a warm cache, timed from
+  outside the process (interpreter start, imports, numba's cache loading: what a user waits);
 * peak_memory_MB: peak resident memory of a fresh process synthesising the 60 s case to disk;
 * split: where the time goes (posture, glottis + tract kernel, input/output).
 
@@ -89,10 +90,16 @@ def _child(kind: str, tmp: str) -> None:
 
 
 def _spawn(kind: str, tmp: str, env=None) -> dict:
+    """Run a child; its JSON line plus ``process_s``, the wall time of the whole process as seen
+    from outside (interpreter start and every import included: what a user waits)."""
+    t = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "synth.bench", kind, tmp], capture_output=True, text=True, env=env)
+    elapsed = time.perf_counter() - t
     if r.returncode != 0:
         raise RuntimeError(f"benchmark child {kind} failed: {r.stderr[-500:]}")
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    res["process_s"] = elapsed
+    return res
 
 
 def run(repeat: int = 3, seconds: float = 60.0) -> dict:
@@ -105,7 +112,7 @@ def run(repeat: int = 3, seconds: float = 60.0) -> dict:
             cold = _spawn("tiny", tmp, env)
             warm = _spawn("tiny", tmp, env)
         cold_run = _spawn("hihihi", tmp)  # default cache, warm after the first of these
-        cold_run = min(cold_run["wall_s"], _spawn("hihihi", tmp)["wall_s"])
+        cold_run = min(cold_run["process_s"], _spawn("hihihi", tmp)["process_s"])
         mem = _spawn("60s", tmp)
         hi = [_time_run(None, None, tmpp / "hi") for _ in range(repeat + 1)][1:]
         long = [_time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long") for _ in range(repeat)]

@@ -137,6 +137,17 @@ def _envelope(t, y, max_points=20000):
     return np.repeat(tt, 2), np.stack([lo, hi], axis=1).ravel()
 
 
+def _draw(ax, t, y, scale=1.0, color="k", lw=0.5, label=None):
+    """A trace; a min/max envelope (pairs of points at the same time, :func:`_envelope`) is filled
+    between its lower and upper curves instead of stroked as a zigzag: the same picture, drawn in
+    a fraction of the time."""
+    t, y = np.asarray(t), np.asarray(y) * scale
+    if t.size >= 4 and t.size % 2 == 0 and np.array_equal(t[0::2], t[1::2]):
+        ax.fill_between(t[0::2], y[0::2], y[1::2], color=color, edgecolor=color, lw=lw, label=label)
+    else:
+        ax.plot(t, y, color=color, lw=lw, label=label)
+
+
 def traces(signals) -> dict:
     """{key: (t, y)} min/max-decimated traces of full signals, for :func:`plot_run`."""
     t = np.asarray(signals["t_s"])
@@ -156,13 +167,13 @@ def plot_run(tr, model, path, extra=None):
     if extra is not None:
         ax = fig.add_subplot(gs[0, :])
         for name, (te, env) in extra["envelopes"].items():
-            ax.plot(*_envelope(te, env, 8000), label=name, color=MUSCLE_COLOURS.get(name, None), lw=0.9)
+            _draw(ax, *_envelope(te, env, 3000), label=name, color=MUSCLE_COLOURS.get(name, "k"), lw=0.9)
         ax.set_ylabel("EMG envelope\n(normalised)")
         ax.set_title(extra.get("title", "EMG"), fontsize=9)
         ax.legend(fontsize=7, ncol=6, loc="upper right")
         ax = fig.add_subplot(gs[1, :], sharex=ax)
         for m in ("PCA", "CT", "TA", "LCA", "IA"):
-            ax.plot(*tr[f"activation_{m}"], label=m, color=MUSCLE_COLOURS[m], lw=0.9)
+            _draw(ax, *tr[f"activation_{m}"], label=m, color=MUSCLE_COLOURS[m], lw=0.9)
         ax.set_ylabel("activation")
         ax.set_ylim(-0.05, 1.05)
         ax.legend(fontsize=7, ncol=5, loc="upper right")
@@ -181,14 +192,12 @@ def plot_run(tr, model, path, extra=None):
     axes = []
     for i, (key, scale, label) in enumerate(left):
         ax = fig.add_subplot(gs[n_extra + 1 + i, 0], sharex=axes[0] if axes else None)
-        t, y = tr[key]
-        ax.plot(t, y * scale, "k", lw=0.5)
+        _draw(ax, *tr[key], scale)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     for i, (key, scale, label) in enumerate(right):
         ax = fig.add_subplot(gs[n_extra + i, 1], sharex=axes[0])
-        t, y = tr[key]
-        ax.plot(t, y * scale, "k", lw=0.5)
+        _draw(ax, *tr[key], scale)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     axes[3].set_xlabel("time (s)")

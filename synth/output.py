@@ -25,7 +25,7 @@ PEAK_DBFS = -1.0
 
 #: min/max bins per signal kept for the figure (display._envelope); each column of the figure is
 #: about 600 pixels wide
-FIGURE_BINS = 4000
+FIGURE_BINS = 1500
 
 #: dtype of every signal in signals.npz but t_s
 SIGNAL_DTYPE = np.float32
