@@ -137,7 +137,8 @@ def smoothstep(u):
 def kinematics(y, scal):
     """Vocal-process position and vocal-fold strain from the joint state.
 
-    Returns (xi02, psi02, eps, eps_a, deps_dt, dxi02_dt) following TH2007 eqs. 13-17:
+    Returns (xi02, psi02, eps, eps_a, deps_dt, dxi02_dt, cos th, sin th) following TH2007 eqs. 13-17
+    (the cosine and sine of the rotation too, so that the collision need not recompute them):
     xi02 = xCAJ - (xCAJ - x02) cos(th) + yCAJ sin(th) + xi_a                      (14)
     psi02 = yCAJ (1 - cos th) - (xCAJ - x02) sin th + psi_a - L0 (eps_r + eps_t)   (15)
     eps = -psi02 / L0 = eps_a + eps_r + eps_t                                       (16, 13)
@@ -158,7 +159,7 @@ def kinematics(y, scal):
     xi02 = xc - (xc - x0) * c + yc * s + y[I_XA]
     dxi02 = (xc - x0) * s * dth + yc * c * dth + y[I_DXA]
     psi02 = -L0 * eps
-    return xi02, psi02, eps, eps_a, deps, dxi02
+    return xi02, psi02, eps, eps_a, deps, dxi02, c, s
 
 
 @njit(cache=True)
@@ -185,7 +186,7 @@ def rhs(y, act, scal, tis, dydt):
     Writes dydt in place.  Equations of TH2007: Kelvin model (11)-(12), CAJ (6)-(8), CTJ (9)-(10),
     coupled by the adductory strain (13)-(17).
     """
-    xi02, psi02, eps, eps_a, deps, dxi02 = kinematics(y, scal)
+    xi02, psi02, eps, eps_a, deps, dxi02, cos_th, sin_th = kinematics(y, scal)
 
     # ---- Kelvin force and active stress of every tissue (eqs. 11-12) -----------------------
     for i in range(7):
@@ -228,7 +229,7 @@ def rhs(y, act, scal, tis, dydt):
         kcol = scal[S_COL_FACTOR] * kappa / R2
         fcol = kcol * pen * (1.0 + scal[S_COL_CUBIC] * pen * pen / R2)
         # tip position relative to the CAJ centre, y component (eq. 15 without translations)
-        ry = -yc * math.cos(th) - (xc - x0) * math.sin(th)
+        ry = -yc * cos_th - (xc - x0) * sin_th
         fx += fcol
         torque += -ry * fcol
         damp_r *= 1.0 + (scal[S_CONTACT_DAMP] - 1.0) * smoothstep(pen / scal[S_COL_SMOOTH])
@@ -361,7 +362,7 @@ def derive(states, scal, tis, out):
     L0 = scal[S_L0]
     for r in range(states.shape[0]):
         y = states[r]
-        xi02, psi02, eps, eps_a, deps, dxi02 = kinematics(y, scal)
+        xi02, psi02, eps, eps_a, deps, dxi02, _, _ = kinematics(y, scal)
         out[r, D_XI02] = xi02
         out[r, D_PSI02] = psi02
         out[r, D_EPS] = eps
