@@ -23,8 +23,9 @@ other two.  The waves are therefore kept split by section parity, ``w`` (4, M) w
 W_OE = out[0::2], W_OO = out[1::2], W_IE = in[0::2], W_IO = in[1::2] (M = ceil(N / 2)), and the
 coefficients likewise, ``co`` (4, M) with rows C_RE = refl[0::2], C_RO = refl[1::2],
 C_AE = alpha[0::2], C_AO = alpha[1::2]: each half-step is then one unit-stride loop that reads
-two rows and writes the other two, which the compiler vectorises (the interleaved stride-2 loop
-it could not).  :func:`split` and :func:`merge` convert.
+two rows and writes the other two with unit-stride vector loads and stores (the interleaved
+stride-2 loop was vectorised too, but through shuffles of strided data, at more than twice the
+cost per sample).  :func:`split` and :func:`merge` convert.
 """
 
 from __future__ import annotations
