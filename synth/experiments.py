@@ -179,7 +179,7 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
         return cfgmod.resolve(check, origin), None, None
     if emg is not None:
         emg_path = None if base["emg"] == "bundled" else base["emg"]
-        cfg, rec, act = emgrun.load_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
+        cfg, _, act = emgrun.load_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
         from . import analysis
 
         t = act.t_s - act.t_s[0]

@@ -254,7 +254,6 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
     if n_total < 2:
         raise InputError(f"duration_s={model.duration_s} s gives fewer than 2 samples at {sr} Hz")
     tp = model.tract_params
-    gp = model.glottis_params.kernel_args()
     dtp = model.posture_dt_s
     steps_per_block = max(1, int(round(block_s / dtp)))
     block_T = steps_per_block * dtp
