@@ -246,7 +246,11 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
         keep_posture: bool = False) -> dict:
     """Synthesize the whole run into ``sink``; returns a summary (timing, and with
     ``keep_posture`` the posture state decimated to 1 kHz).  Memory stays bounded: only one
-    block is held at a time.  Raises SimulationDiverged with the time and quantity on a blow-up."""
+    block is held at a time.  Raises SimulationDiverged with the time and quantity on a blow-up.
+
+    A sink has ``write(i0, t_s, out)``: the block's first sample index, its times (s) and the
+    kernel's output rows ``out`` (SK.N_OUT, n), a view valid only during the call; the row of each
+    signal is KERNEL_ROWS[key] (see MemorySink, output.DiskSink)."""
     import time
 
     sr = model.sr_Hz
