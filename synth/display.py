@@ -295,8 +295,6 @@ def plot_sweep(table, exp, out) -> Path:
         v = r.get(key, "")
         return float(v) * scale if v not in ("", "true", "false") else (1.0 if v == "true" else np.nan)
 
-    import matplotlib
-
     def limits(v):
         v = v[np.isfinite(v)]
         if v.size == 0:
@@ -317,34 +315,51 @@ def plot_sweep(table, exp, out) -> Path:
             xticks.append(levels)
     ys = [np.array([value(r, key, scale) for r in rows]) for _, key, scale in SWEEP_MEASURES]
     n_m, n_f = len(SWEEP_MEASURES), len(factors)
-    # one scale per row and per column, with tick marks only on the outer panels: the inner ones
-    # carry no ticks at all (matplotlib's ticks, not the points, are what make 44 panels slow)
-    with matplotlib.rc_context({"xtick.labelsize": 7, "ytick.labelsize": 7, "axes.labelsize": 8}):
-        fig = _figure(3.2 * n_f + 1, 2.0 * n_m, constrained=False)
-        fig.subplots_adjust(left=0.1, right=0.98, top=0.97, bottom=0.03, wspace=0.08, hspace=0.12)
-        gs = fig.add_gridspec(n_m, n_f)
-        for i, (label, _, _) in enumerate(SWEEP_MEASURES):
-            ylim = limits(ys[i])
-            for j, fac in enumerate(factors):
-                ax = fig.add_subplot(gs[i, j])
-                ax.plot(xs[j], ys[i], "o", ms=3, alpha=0.7)
-                ax.set_ylim(*ylim)
-                if xticks[j] is None:
-                    ax.set_xlim(*limits(xs[j]))
-                else:
-                    ax.set_xlim(-0.5, len(xticks[j]) - 0.5)
-                if j == 0:
-                    ax.yaxis.set_major_locator(MaxNLocator(3))
-                    ax.set_ylabel(label, fontsize=7)
-                else:
-                    ax.set_yticks([])
-                if i == n_m - 1:
-                    if xticks[j] is not None:
-                        ax.set_xticks(range(len(xticks[j])), xticks[j])
-                    else:
-                        ax.xaxis.set_major_locator(MaxNLocator(4))
-                    ax.set_xlabel(fac)
-                else:
-                    ax.set_xticks([])
+    # All panels are drawn into one full-figure axes in figure-fraction coordinates, each panel's
+    # data mapped into its own box: one scatter, one set of frames and a few tick labels, instead
+    # of 44 matplotlib axes whose ticks alone took most of a second to draw.
+    from matplotlib.collections import LineCollection
+
+    W, H = 3.2 * n_f + 1, 2.0 * n_m
+    fig = _figure(W, H, constrained=False)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_axis_off()
+    left, right, bottom, top, gap = 0.1, 0.98, 0.035, 0.97, 0.012
+    pw = (right - left - gap * (n_f - 1)) / n_f
+    ph = (top - bottom - gap * (n_m - 1)) / n_m
+    xlims = [(-0.5, len(t) - 0.5) if t is not None else limits(x) for x, t in zip(xs, xticks)]
+    ylims = [limits(y) for y in ys]
+    px, py, frames = [], [], []
+    for i in range(n_m):
+        y0 = top - (i + 1) * ph - i * gap
+        (ya, yb) = ylims[i]
+        for j in range(n_f):
+            x0 = left + j * (pw + gap)
+            (xa, xb) = xlims[j]
+            ok = np.isfinite(ys[i]) & np.isfinite(xs[j])
+            px.append(x0 + (xs[j][ok] - xa) / (xb - xa) * pw)
+            py.append(y0 + (ys[i][ok] - ya) / (yb - ya) * ph)
+            frames.append([(x0, y0), (x0 + pw, y0), (x0 + pw, y0 + ph), (x0, y0 + ph), (x0, y0)])
+        label = SWEEP_MEASURES[i][0]
+        ax.text(0.012, y0 + ph / 2, label, rotation=90, ha="left", va="center", fontsize=7)
+        for v in MaxNLocator(3).tick_values(ya, yb):
+            if ya <= v <= yb:
+                yy = y0 + (v - ya) / (yb - ya) * ph
+                frames.append([(left - 0.004, yy), (left, yy)])
+                ax.text(left - 0.006, yy, f"{v:g}", ha="right", va="center", fontsize=7)
+    for j, fac in enumerate(factors):
+        x0 = left + j * (pw + gap)
+        (xa, xb) = xlims[j]
+        ticks = [(k, str(t)) for k, t in enumerate(xticks[j])] if xticks[j] is not None else \
+            [(v, f"{v:g}") for v in MaxNLocator(4).tick_values(xa, xb) if xa <= v <= xb]
+        for v, text in ticks:
+            xx = x0 + (v - xa) / (xb - xa) * pw
+            frames.append([(xx, bottom - 0.003), (xx, bottom)])
+            ax.text(xx, bottom - 0.005, text, ha="center", va="top", fontsize=7)
+        ax.text(x0 + pw / 2, 0.004, fac, ha="center", va="bottom", fontsize=8)
+    ax.add_collection(LineCollection(frames, colors="k", linewidths=0.6))
+    ax.plot(np.concatenate(px), np.concatenate(py), "o", ms=3, alpha=0.7, color="tab:blue")
     fig.suptitle(f"{len(rows)} runs: each measure against each factor")
     return save(fig, Path(out) / "measures_vs_factors.png", dpi=72)
