@@ -223,6 +223,15 @@ def runs_per_task(n_runs: int, n_workers: int) -> int:
     return max(1, min(8, n_runs // (25 * max(1, n_workers))))
 
 
+def batch_runs(runs: list, n_workers: int) -> list:
+    """The runs in tasks of :func:`runs_per_task` runs each, but the last two rounds' worth as one
+    run per task, so that the workers finish together (Dask starts tasks in submission order)."""
+    k = runs_per_task(len(runs), n_workers)
+    tail = min(len(runs), 2 * max(1, n_workers) * k) if k > 1 else 0
+    head = runs[:len(runs) - tail]
+    return [head[i:i + k] for i in range(0, len(head), k)] + [[r] for r in runs[len(runs) - tail:]]
+
+
 def columns(exp: dict) -> list:
     from . import analysis
 
@@ -252,17 +261,18 @@ def run_sweep(exp_path, out, *, workers: int | None = None, scheduler: str | Non
     """``synth sweep``: run every missing run of the experiment on Dask; results.csv and plots."""
     import threading
 
+    t0 = time.perf_counter()
     client_box = _client(workers, scheduler)
     starter = threading.Thread(target=client_box.start, daemon=True)  # start Dask while we validate
     starter.start()
     try:
-        return _run_sweep(exp_path, out, client_box, starter, force=force, progress=progress, echo=echo)
+        return _run_sweep(exp_path, out, client_box, starter, force=force, progress=progress, echo=echo, t0=t0)
     finally:
         starter.join()
         client_box.stop()
 
 
-def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> dict:
+def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo, t0) -> dict:
     from .io import write_json
     from .progress import Progress
     from .provenance import provenance
@@ -302,14 +312,17 @@ def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> 
         if new_file:
             w.writerow(cols)
             f.flush()
+        t_runs = t_done = time.perf_counter()
+        n_workers = 0
         if runs:
             starter.join()
             client = client_box.get()
+            n_workers = len(client.scheduler_info().get("workers", {}))
+            t_runs = time.perf_counter()
             with Progress(len(runs), "sweep", enabled=progress, unit="runs") as bar:
                 from distributed import as_completed
 
-                k = runs_per_task(len(runs), len(client.scheduler_info().get("workers", {})))
-                batches = [runs[i:i + k] for i in range(0, len(runs), k)]
+                batches = batch_runs(runs, n_workers)
                 futures = [client.submit(run_batch, exp, b, key=f"synth-runs-{digest[:12]}-{b[0]['run_id']}-{len(b)}",
                                          pure=False) for b in batches]  # fmt: skip
                 synced = time.monotonic()
@@ -323,6 +336,7 @@ def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> 
                         os.fsync(f.fileno())
                         synced = time.monotonic()
                     bar.update(len(rows))
+            t_done = time.perf_counter()
     _write_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
     import threading
 
@@ -335,7 +349,15 @@ def _run_sweep(exp_path, out, client_box, starter, *, force, progress, echo) -> 
     display.plot_sweep(table, exp, out)
     stopper.join()
     failed = sum(1 for r in done.values() if not str(r.get("status", "")).startswith("ok"))
-    return {"runs": len(done), "failed": failed, "table": str(table)}
+    # where this invocation's time went: starting Dask (and reading the experiment), the runs
+    # themselves (first submission to last result: the part that more workers shorten), the rest
+    timing = {"workers": n_workers, "runs": len(runs), "startup_s": t_runs - t0, "runs_s": t_done - t_runs,
+              "finish_s": time.perf_counter() - t_done, "total_s": time.perf_counter() - t0}  # fmt: skip
+    write_json(out / "timing.json", timing)
+    if runs:
+        echo(f"{len(runs)} runs on {n_workers} worker(s) in {timing['runs_s']:.1f} s, after {timing['startup_s']:.1f} s "
+             f"of start-up; {timing['total_s']:.1f} s in all")  # fmt: skip
+    return {"runs": len(done), "failed": failed, "table": str(table), "timing": timing}
 
 
 def _write_table(table: Path, cols, rows: dict) -> None:
@@ -366,10 +388,13 @@ class _client:
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
         # workers of our local cluster: no statistical profiler (it samples the task thread's stack
-        # every 10 ms, taking the GIL from the run) and a slower event-loop watchdog; Dask passes
-        # this configuration on to the worker processes it starts
+        # every 10 ms, taking the GIL from the run), slower watchdogs and system monitors, and no
+        # work stealing (the scheduler hands out the batches as workers free up; stealing only
+        # moves them around); Dask passes this configuration on to the worker processes it starts
         dask.config.set({"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
-                         "distributed.worker.memory.monitor-interval": "1s"})  # fmt: skip
+                         "distributed.worker.memory.monitor-interval": "1s",
+                         "distributed.admin.system-monitor.interval": "2s",
+                         "distributed.scheduler.work-stealing": False})  # fmt: skip
         try:
             if self.scheduler:
                 self.client = Client(self.scheduler, timeout="20s")

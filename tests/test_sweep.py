@@ -58,18 +58,29 @@ def rows(out):
 
 @pytest.mark.slow
 def test_the_example_on_two_workers_takes_at_most_0_6_of_one(tmp_path):
-    """Wall time of the whole command; the best of up to three tries each, since a shared machine only
-    ever adds time (CI and development machines are virtual, with two cores)."""
+    """The runs of the shipped example (first submission to last result, from the sweep's own
+    timing.json) on 2 workers take at most 0.6 of their time on 1.  The two are run back to back
+    and the best of up to three such pairs counts, since a shared machine only ever adds time and
+    its speed drifts over a minute (CI and development machines are virtual, with two cores).
+    The whole command also pays Dask's start-up and the plots, 2-3 s whatever the number of
+    workers, which no number of workers shortens: that part must stay under a third of the
+    1-worker command."""
     times = {1: [], 2: []}
+    runs = {1: [], 2: []}
     for attempt in range(3):
         for w in (1, 2):
             out = tmp_path / f"w{w}-{attempt}"
             t = time.perf_counter()
             sweep(EXAMPLE, "-o", out, "--workers", w)
             times[w].append(time.perf_counter() - t)
-        if min(times[2]) <= 0.6 * min(times[1]):
+            timing = json.loads((out / "timing.json").read_text())
+            assert timing["workers"] == w and timing["runs"] == 200
+            runs[w].append(timing["runs_s"])
+        if runs[2][-1] <= 0.6 * runs[1][-1]:
             break
-    assert min(times[2]) <= 0.6 * min(times[1]), times
+    ratios = [b / a for a, b in zip(runs[1], runs[2])]
+    assert min(ratios) <= 0.6, (ratios, runs, times)
+    assert min(t - r for t, r in zip(times[1], runs[1])) < min(times[1]) / 3, (runs, times)
     for w in (1, 2):
         (tmp_path / f"w{w}").symlink_to(tmp_path / f"w{w}-0")
     assert (tmp_path / "w1" / "results.csv").read_bytes() == (tmp_path / "w2" / "results.csv").read_bytes()
