@@ -205,18 +205,9 @@ def surface(y, rp, ps, pe, ae, gp, rho, visc):
     return au, al, cu, cl, f1, f2
 
 
-@njit(cache=True)
-def observe(y, rp, ps, pe, ae, gp, rho, visc):
-    """(upper open area, lower open area, contact area, mean intraglottal pressure) at state y."""
-    au, al, cu, cl, f1, f2 = surface(y, rp, ps, pe, ae, gp, rho, visc)
-    L, T, zn = rp[R_L], rp[R_T], rp[R_ZN]
-    return au, al, L * ((T - zn) * cu + zn * cl), (f1 + f2) / (L * T)
-
-
 @njit(cache=True, inline="always")
 def areas(y, rp):
-    """(upper open area, lower open area, contact area) at state y: the geometry of
-    :func:`observe` without the pressures."""
+    """(upper open area, lower open area, contact area) at state y."""
     L, T, zn = rp[R_L], rp[R_T], rp[R_ZN]
     au, cu, _, _ = mass_geometry(y[X_U], rp[R_XIU], L)
     al, cl, _, _ = mass_geometry(y[X_L], rp[R_XIL], L)
@@ -247,6 +238,14 @@ def aero_forces(y, rp, ps, pe, ae, gp, rho, visc):
     """Aerodynamic forces (N) on the lower and upper masses at state y (T2002, slice by slice)."""
     _, _, _, _, f1, f2 = surface(y, rp, ps, pe, ae, gp, rho, visc)
     return f1, f2
+
+
+@njit(cache=True)
+def observe(y, rp, ps, pe, ae, gp, rho, visc):
+    """(upper open area, lower open area, contact area, mean intraglottal pressure) at state y."""
+    au, al, contact = areas(y, rp)
+    f1, f2 = aero_forces(y, rp, ps, pe, ae, gp, rho, visc)
+    return au, al, contact, (f1 + f2) / (rp[R_L] * rp[R_T])
 
 
 @njit(cache=True, inline="always")

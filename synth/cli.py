@@ -192,8 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="run an experiment (factors varied over a base run) on Dask, locally or on a cluster",
         description="Run every run of EXPERIMENT.toml (see synth.experiments) on Dask and write OUT/results.csv "
-        "(one row per run, written as runs finish; a sweep started again runs only what is missing) and "
-        "OUT/measures_vs_factors.png.",
+        "(one row per run, written as runs finish; a sweep started again runs only what is missing), "
+        "OUT/measures_vs_factors.png and OUT/timing.json (start-up, runs, the rest).",
     )
     w.add_argument("experiment", metavar="EXPERIMENT.toml")
     _output_arguments(w, out_help="output folder (resumed if it holds this experiment)",

@@ -387,24 +387,25 @@ class _client:
         import dask
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
-        # workers of our local cluster: no statistical profiler (it samples the task thread's stack
-        # every 10 ms, taking the GIL from the run), slower watchdogs and system monitors, and no
-        # work stealing (the scheduler hands out the batches as workers free up; stealing only
-        # moves them around); Dask passes this configuration on to the worker processes it starts
-        dask.config.set({"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "500ms",
-                         "distributed.worker.memory.monitor-interval": "1s",
-                         "distributed.admin.system-monitor.interval": "2s",
-                         "distributed.scheduler.work-stealing": False})  # fmt: skip
         try:
             if self.scheduler:
                 self.client = Client(self.scheduler, timeout="20s")
             else:
                 n = self.workers or max(1, (os.cpu_count() or 2))
                 # worker processes of one thread each: a run is mostly numba code, but its Python
-                # parts would serialise threads on the GIL
-                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR,
-                                            preload=["synth._dask_preload"])  # fmt: skip
+                # parts would serialise threads on the GIL.  For this cluster only (the scheduler
+                # and the nannies read it as they start, and pass it on to the workers): no
+                # statistical profiler (it samples the task thread's stack every 10 ms, taking the
+                # GIL from the run), slower watchdogs and system monitors, and no work stealing
+                # (the scheduler hands out the batches as workers free up; stealing only moves them)
+                with dask.config.set({"distributed.worker.profile.enabled": False,
+                                      "distributed.admin.tick.interval": "500ms",
+                                      "distributed.worker.memory.monitor-interval": "1s",
+                                      "distributed.admin.system-monitor.interval": "2s",
+                                      "distributed.scheduler.work-stealing": False}):  # fmt: skip
+                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                dashboard_address=None, silence_logs=logging.ERROR,
+                                                preload=["synth._dask_preload"])  # fmt: skip
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
             self.error = InputError(f"cannot reach the Dask scheduler {self.scheduler or '(local)'}: {exc}")

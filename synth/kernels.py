@@ -43,9 +43,9 @@ M_PS, M_PE, M_U, M_ULIP = range(4)
 N_MEM = 4
 
 # --- per-sample outputs: rows of out (N_OUT, n) -------------------------------------------------
-O_CONTACT, O_AREA, O_FLOW, O_DFLOW, O_POUT, O_PMOUTH, O_PEPI, O_PGLOT, O_PSUB, O_XU, O_XL = range(11)
-O_XI02, O_PSI02, O_STRAIN, O_ANGLE, O_ACT, O_ATA, O_ALCA, O_APCA, O_AIA = range(11, 20)
-N_OUT = 20
+O_CONTACT, O_AREA, O_FLOW, O_DFLOW, O_POUT, O_PMOUTH, O_PEPI, O_PGLOT, O_PSUB = range(9)
+O_XI02, O_PSI02, O_STRAIN, O_ANGLE, O_ACT, O_ATA, O_ALCA, O_APCA, O_AIA = range(9, 18)
+N_OUT = 18
 
 STATUS_OK = 0
 STATUS_GLOTTIS = 1
@@ -166,8 +166,6 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         out[O_PEPI, s] = p_epi
         out[O_PGLOT, s] = pg
         out[O_PSUB, s] = p_sub
-        out[O_XU, s] = gstate[GK.X_U]
-        out[O_XL, s] = gstate[GK.X_L]
         out[O_XI02, s] = xi02
         out[O_STRAIN, s] = eps
         out[O_ATA, s] = a_ta
