@@ -18,6 +18,9 @@ Choices where sources disagree (each tested for its consequence in ``tests/test_
   available to us.
 * Near-rectangular prephonatory profile (xi01 = xi02), as LeTalker and TBCM use, rather than
   TS2002's convergence rule; the rule is available (``convergence_per_thickness``).
+* The masses are integrated by Heun's method (``mechanics_stages = 2``), not LeTalker's RK4
+  (``mechanics_stages = 4``, kept as the reference): half the work per sample, and against RK4
+  F0 moves by < 0.1 %, voicing times by < 0.5 ms, the level by < 0.05 dB (tests/test_voice.py).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._fields import describe, param, validate
+from .errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -56,9 +60,16 @@ class BodyCoverParams:
     convergence_ta_per_thickness: float = param(0.0, "1", -1.0, 1.0, "TS2002 rule c1 = 0.15 (0 here)")
     separation_ratio: float = param(1.2, "1", 1.0, 3.0, "T2002 flow separation area ratio [C-S]")
     closed_area_m2: float = param(1e-11, "m^2", 0.0, 1e-8, "T2002 'closed' threshold delta (1e-7 cm^2) [C-S]")
+    mechanics_stages: int = param(
+        2, "1", 2, 4, "numerics: the masses' integrator, 2 = Heun (default), 4 = classical RK4 (LeTalker) [C-S]"
+    )
 
     def __post_init__(self):
         validate(self, "glottis")
+        if self.mechanics_stages not in (2, 4):
+            raise ParameterError(
+                f"glottis.mechanics_stages={self.mechanics_stages!r} must be 2 (Heun) or 4 (classical RK4)"
+            )
 
     def replace(self, **changes) -> "BodyCoverParams":
         return dataclasses.replace(self, **changes)

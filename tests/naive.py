@@ -243,6 +243,21 @@ def gl_rk4(y, r, ps, pe, ae, g, rho, mu, h):
     return [a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(y, k1, k2, k3, k4)]
 
 
+def gl_heun(y, r, ps, pe, ae, g, rho, mu, h):
+    """One sample: aerodynamic forces from the state at its start, held; Heun (explicit
+    trapezoid) on the mechanics."""
+    fl, fu = gl_aero(y, r, ps, pe, ae, g, rho, mu)
+    f = lambda s: gl_mechanics(s, r, g, fl, fu)
+    k1 = f(y)
+    k2 = f([a + h * b for a, b in zip(y, k1)])
+    return [a + h / 2 * (b + c) for a, b, c in zip(y, k1, k2)]
+
+
+def gl_step(y, r, ps, pe, ae, g, rho, mu, h):
+    """The integrator the parameters name (``mechanics_stages``)."""
+    return (gl_rk4 if g.mechanics_stages == 4 else gl_heun)(y, r, ps, pe, ae, g, rho, mu, h)
+
+
 # ----------------------------------------------------------------------------------------------
 # tract: Kelly-Lochbaum junctions, lips, lungs, interactive flow
 # ----------------------------------------------------------------------------------------------
@@ -307,7 +322,7 @@ def coupled_naive(n, drive, drive_rate, g, tp, sup_area, sub_area, sr, noise, li
         d = [drive[j][k] + w * (drive[j + 1][k] - drive[j][k]) for k in range(8)]
         r = gl_rules(d[1], d[2], d[0], d[3], d[4], d[5], g)
         f1, f2 = gl_aero(y, r, ps, pe, sup_area[0], g, rho, mu)  # the forces over the sample: its p_glottis
-        y = gl_rk4(y, r, ps, pe, sup_area[0], g, rho, mu, 1 / sr)
+        y = gl_step(y, r, ps, pe, sup_area[0], g, rho, mu, 1 / sr)
         au, cu, _, _ = gl_geometry(y[0], r["xiu"], r["L"])
         al, cl, _, _ = gl_geometry(y[2], r["xil"], r["L"])
         a_flow = min(au, al) + d[6]

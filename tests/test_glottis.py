@@ -9,10 +9,11 @@ import glottis
 import glottis.kernels as GK
 from glottis.params import KERNEL_FIELDS
 
-from naive import gl_aero, gl_forces, gl_geometry, gl_mechanics, gl_rk4, gl_rules
+from naive import gl_aero, gl_forces, gl_geometry, gl_heun, gl_mechanics, gl_rk4, gl_rules
 
 G = glottis.BodyCoverParams()
 GP = G.kernel_args()
+GP_RK4 = G.replace(mechanics_stages=4).kernel_args()
 RHO, MU = 1.146, 1.8369e-5
 
 
@@ -20,6 +21,7 @@ def test_kernel_index_constants_match_parameter_layout():
     assert len(KERNEL_FIELDS) == GK.N_G
     assert KERNEL_FIELDS[GK.G_L0] == "rest_length_m" and KERNEL_FIELDS[GK.G_DELTA] == "closed_area_m2"
     assert KERNEL_FIELDS[GK.G_ZU] == "zeta_upper" and KERNEL_FIELDS[GK.G_SEP] == "separation_ratio"
+    assert KERNEL_FIELDS[GK.G_STAGES] == "mechanics_stages"
 
 
 def _random_rules(rng):
@@ -100,9 +102,39 @@ def test_forces_mechanics_and_step_match_twin(rng):
         GK.prepare(rp, GP, pre)
         GK.mechanics(y, rp, pre, GP, fl, fu, dy)
         np.testing.assert_allclose(dy, gl_mechanics(list(y), r, G, fl, fu), rtol=1e-10, atol=1e-9)
-        y2 = y.copy()
-        assert GK.step(y2, rp, ps, pe, ae, GP, RHO, MU, 1 / 44100, *work) == 0
-        np.testing.assert_allclose(y2, gl_rk4(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-10, atol=1e-15)
+        for gp, twin in ((GP, gl_heun), (GP_RK4, gl_rk4)):
+            y2 = y.copy()
+            assert GK.step(y2, rp, ps, pe, ae, gp, RHO, MU, 1 / 44100, *work) == 0
+            np.testing.assert_allclose(y2, twin(list(y), r, ps, pe, ae, G, RHO, MU, 1 / 44100), rtol=1e-10,
+                                       atol=1e-15)  # fmt: skip
+
+
+def test_heun_is_second_order_and_rk4_fourth_on_the_free_masses():
+    """The masses released from rest under a uniform pressure (ps = pe: a force that does not
+    depend on the state, and a glottis that stays open) for 2 ms: halving the step cuts the
+    error against a fine RK4 by about 4 (Heun) and 16 (RK4)."""
+    args = (0.05, 0.3, 1e-3, 2e4, 6e4, 7e4)
+    rp = np.empty(GK.N_RULES)
+    GK.rules(*args, GP, rp)
+    y0 = np.zeros(6)
+
+    def run(gp, h):
+        y, pre = y0.copy(), np.empty(GK.N_PRE)
+        for _ in range(int(round(2e-3 / h))):
+            assert GK.step(y, rp, 500.0, 500.0, 1e-4, gp, RHO, MU, h, pre) == 0
+        return y
+
+    ref = run(GP_RK4, 2e-3 / 4096)
+    scale = np.array([1e-4, 1.0, 1e-4, 1.0, 1e-4, 1.0])
+    for gp, order in ((GP, 2), (GP_RK4, 4)):
+        e1, e2 = (np.max(np.abs(run(gp, 2e-3 / n) - ref) / scale) for n in (64, 128))
+        assert 0.75 * 2**order <= e1 / e2 <= 1.25 * 2**order, (order, e1, e2)
+    assert ref[GK.X_U] > 1e-6  # pushed outward: the masses moved
+
+
+def test_mechanics_stages_is_two_or_four():
+    with pytest.raises(glottis.ParameterError, match=r"mechanics_stages=3 must be 2 \(Heun\) or 4"):
+        glottis.BodyCoverParams(mechanics_stages=3)
 
 
 def test_a_closed_glottis_passes_no_air():

@@ -9,6 +9,7 @@ import pytest
 from scipy.signal import welch
 
 import corpora
+import glottis
 from synth import analysis, emgrun, pipeline
 from synth.cli import main
 
@@ -132,10 +133,29 @@ def test_posture_at_4kHz_changes_nothing_that_matters(reference):
     fine = pipeline.synthesize(cfg, activation=emgrun.activation_table(act))
     for k in ("xi02_m", "strain"):
         assert np.max(np.abs(fine[k] - fast[k])) < 1e-4 * np.ptp(fine[k])
-    a = analysis.voiced_stretches(fine["t_s"], fine["contact_area_m2"])
-    b = analysis.voiced_stretches(fast["t_s"], fast["contact_area_m2"])
-    assert len(a) == len(b)
+    _same_voice(fine, fast)
+
+
+
+def _same_voice(a_sig, b_sig, f0_tol=1e-3, time_tol_s=5e-4, level_tol_dB=0.05):
+    """Voicing times, F0 of each voiced stretch and the level of two runs agree."""
+    a = analysis.voiced_stretches(a_sig["t_s"], a_sig["contact_area_m2"])
+    b = analysis.voiced_stretches(b_sig["t_s"], b_sig["contact_area_m2"])
+    assert len(a) == len(b) > 0
     for x, y in zip(a, b):
-        assert abs(x.onset_s - y.onset_s) < 5e-4 and abs(x.offset_s - y.offset_s) < 5e-4
-        assert abs(x.f0_Hz - y.f0_Hz) < 1e-3 * x.f0_Hz
-    assert abs(20 * np.log10(fast["p_out_Pa"].std() / fine["p_out_Pa"].std())) < 0.05
+        assert abs(x.onset_s - y.onset_s) < time_tol_s and abs(x.offset_s - y.offset_s) < time_tol_s
+        assert abs(x.f0_Hz - y.f0_Hz) < f0_tol * x.f0_Hz, (x.f0_Hz, y.f0_Hz)
+    assert abs(20 * np.log10(a_sig["p_out_Pa"].std() / b_sig["p_out_Pa"].std())) < level_tol_dB
+
+
+def test_heun_masses_change_nothing_that_matters(reference):
+    """The masses are integrated by Heun (glottis.mechanics_stages = 2, the default) rather than
+    RK4: on the bundled case voicing times move by < 0.5 ms, F0 by < 0.1 %, the level by
+    < 0.05 dB (measured: 0.1 ms, 0.06 %, 0.01 dB).  A first-order step (Alzamendi's TBCM)
+    fails this: F0 moved by 1.1 % and one onset by 5 ms."""
+    _, heun = reference
+    cfg, _, act = emgrun.load_inputs(None)
+    assert glottis.BodyCoverParams(**cfg["glottis"]).mechanics_stages == 2
+    cfg = dict(cfg, glottis=dict(cfg["glottis"], mechanics_stages=4))
+    rk4 = pipeline.synthesize(cfg, activation=emgrun.activation_table(act))
+    _same_voice(rk4, heun)
