@@ -171,6 +171,7 @@ def plot_run(tr, model, path, extra=None):
         ax.set_ylabel("EMG envelope\n(normalised)")
         ax.set_title(extra.get("title", "EMG"), fontsize=9)
         ax.legend(fontsize=7, ncol=6, loc="upper right")
+        ax.tick_params(labelbottom=False)
         ax = fig.add_subplot(gs[1, :], sharex=ax)
         for m in ("PCA", "CT", "TA", "LCA", "IA"):
             _draw(ax, *tr[f"activation_{m}"], label=m, color=MUSCLE_COLOURS[m], lw=0.9)
@@ -202,6 +203,8 @@ def plot_run(tr, model, path, extra=None):
         axes.append(ax)
     axes[3].set_xlabel("time (s)")
     axes[-1].set_xlabel("time (s)")
+    for ax in axes[:3] + axes[4:-1]:  # shared time axes: tick labels under the bottom panel of each column
+        ax.tick_params(labelbottom=False)
     for ax in fig.axes:
         ax.tick_params(labelsize=7)
         ax.yaxis.set_major_locator(MaxNLocator(4))
