@@ -171,10 +171,16 @@ def _read_delimited(path: Path, rate):
 
 
 def _fast_numeric(body: str, delim: str, ncol: int):
-    """All data rows at once, by numpy's C parser (``numpy.loadtxt``: comment and blank lines
-    skipped); None if anything is irregular (then the careful parser names the problem)."""
+    """All data rows at once: by :mod:`corpora.numtext` when the text is plain, else by numpy's C
+    parser (``numpy.loadtxt``: comment and blank lines skipped); None if anything is irregular
+    (then the careful parser names the problem)."""
     if not body.strip() or any(c in body for c in "\"'"):
         return None
+    from . import numtext
+
+    vals = numtext.parse(body, delim, ncol)  # the plain case, in one compiled pass
+    if vals is not None:
+        return vals
     import warnings
 
     with warnings.catch_warnings():

@@ -131,3 +131,45 @@ def test_a_missing_muscle_without_a_level_is_an_error(tmp_path, capsys):
 def test_absurd_sample_rate_is_refused(rec):
     with pytest.raises(ParameterError, match=r"sample rate 5.0 Hz is outside the allowed range \[50, 100000\] Hz"):
         EmgRecording(rec.data, rec.channels, 5.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# the compiled parser of plain numeric text (corpora.numtext) against numpy.loadtxt
+# ---------------------------------------------------------------------------------------------
+def _table_text(vals, fmt, delim=",", eol="\n"):
+    return eol.join(delim.join(fmt(x) for x in row) for row in vals) + eol
+
+
+@pytest.mark.parametrize("fmt, exact", [(lambda x: f"{x:.6g}", True), (lambda x: f"{x:.3f}", True),
+                                        (lambda x: f"{x:.4e}", True), (lambda x: f"{x:.15g}", True),
+                                        (lambda x: repr(float(x)), False), (lambda x: f"{x:.19f}", False)])  # fmt: skip
+def test_plain_numeric_text_parses_as_numpy_does(rng, fmt, exact):
+    """Up to 15 significant digits (and digits x 10^k with |k| <= 22): the same doubles as numpy
+    (Clinger's exact fast path); longer numbers or larger exponents within two units in the last
+    place."""
+    import io
+
+    from corpora import numtext
+
+    top = 7 if exact else 200
+    vals = rng.standard_normal((400, 5)) * 10.0 ** rng.integers(-6 if exact else -200, top, size=(400, 5))
+    vals[0, 0], vals[1, 1] = 0.0, -0.0
+    for delim, eol in ((",", "\n"), ("\t", "\r\n"), (";", "\n")):
+        text = _table_text(vals, fmt, delim, eol)
+        got = numtext.parse(text, delim, 5)
+        ref = np.loadtxt(io.StringIO(text), delimiter=delim, ndmin=2)
+        assert got is not None and got.shape == ref.shape
+        if exact:
+            np.testing.assert_array_equal(got, ref)
+        else:
+            assert np.all(np.abs(got - ref) <= 2 * np.spacing(np.abs(ref)))
+
+
+def test_plain_numeric_text_skips_blank_and_comment_lines_and_refuses_the_rest():
+    from corpora import numtext
+
+    got = numtext.parse("# a comment\n1, 2.5,3\n\n   \n# another\n-4,5e-3 ,+6.\n7,8,9", ",", 3)
+    np.testing.assert_array_equal(got, [[1, 2.5, 3], [-4, 5e-3, 6], [7, 8, 9]])
+    for bad in ("1,2\n", "1,2,3,4\n", "1,nan,3\n", "1,2,x\n", "1,2,3 # trailing\n", "1,,3\n", "1,2e,3\n",
+                "1,2,3,\n", "1,2,3\r4,5,6\n", "é,1,2\n", "\n# only a comment\n"):  # fmt: skip
+        assert numtext.parse(bad, ",", 3) is None, bad
