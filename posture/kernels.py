@@ -35,10 +35,11 @@ Choices where the sources are silent or disagree (each is tested in tests/test_p
   times in contact, blended in smoothly over ``collision_smoothing_m`` of penetration.
 
 All kernels are pure: they write into arrays they are given and return a status (0 = ok).
-The helpers that take arrays (``kinematics``, ``tissue_strain``, ``_interp_row``) are inlined at
-numba's IR level (``inline="always"``): a call between separately compiled numba functions passes
-each array as a structure and counts references to it, about 10 % of the RHS; the same outputs to
-the bit, and no longer to compile.
+The helpers that take arrays (``kinematics``, ``_interp_row``) are inlined at numba's IR level
+(``inline="always"``): a call between separately compiled numba functions passes each array as a
+structure and counts references to it, about 10 % of the RHS; the same outputs to the bit, and no
+longer to compile.  The tissue strains are written out in the RHS's loop instead: inlined at the
+IR level, that helper (a tuple returned from three branches) made the RHS 1.9 times slower.
 """
 
 from __future__ import annotations
@@ -166,23 +167,6 @@ def kinematics(y, scal):
     return xi02, psi02, eps, eps_a, deps, dxi02, c, s
 
 
-@njit(cache=True, inline="always")
-def tissue_strain(i, y, eps, deps, scal, tis):
-    """Strain and strain rate of tissue i (see module docstring for the choices)."""
-    L = tis[i, C_L]
-    L0 = scal[S_L0]
-    if i == T_LCA or i == T_IA or i == T_PCA:
-        k = -scal[S_ROT_STRAIN] * tis[i, C_GAMMA] / L
-        return k * y[I_TH], k * y[I_DTH]
-    if i == T_CT:
-        k = -L0 / L
-        wh = scal[S_W] / scal[S_H]
-        cphi = scal[S_COSPHI]
-        return (k * (y[I_ET] * cphi + wh * y[I_ER]), k * (y[I_DET] * cphi + wh * y[I_DER]))
-    r = L0 / L
-    return eps * r, deps * r
-
-
 @njit(cache=True)
 def rhs(y, act, scal, tis, dydt):
     """dy/dt of the posture state y (shape (22,)) for muscle activations act (shape (5,)).
@@ -194,7 +178,24 @@ def rhs(y, act, scal, tis, dydt):
 
     # ---- Kelvin force and active stress of every tissue (eqs. 11-12) -----------------------
     for i in range(7):
-        e, de = tissue_strain(i, y, eps, deps, scal, tis)
+        # strain and strain rate of tissue i (see the module docstring for the choices); written
+        # out here: as an inlined helper returning a tuple from three branches it made the RHS
+        # twice as slow
+        L = tis[i, C_L]
+        if i < 3:  # LCA, IA, PCA: rotation of the arytenoid
+            k = -scal[S_ROT_STRAIN] * tis[i, C_GAMMA] / L
+            e = k * y[I_TH]
+            de = k * y[I_DTH]
+        elif i == T_CT:
+            k = -scal[S_L0] / L
+            wh = scal[S_W] / scal[S_H]
+            cphi = scal[S_COSPHI]
+            e = k * (y[I_ET] * cphi + wh * y[I_ER])
+            de = k * (y[I_DET] * cphi + wh * y[I_DER])
+        else:  # TA, ligament, mucosa: along the fold
+            r = scal[S_L0] / L
+            e = eps * r
+            de = deps * r
         sp, E = passive_law(e, tis[i, C_S0], tis[i, C_S2], tis[i, C_E1], tis[i, C_E2], tis[i, C_BEXP])
         sp -= tis[i, C_SREF]
         sig = 0.0
