@@ -85,7 +85,14 @@ class Activation:
         t = np.atleast_1d(np.asarray(t_s, dtype=np.float64))
         if self.t_s.size == 1:
             return np.repeat(self.values, t.size, axis=0)
-        return np.stack([np.interp(t, self.t_s, self.values[:, j]) for j in range(5)], axis=1)
+        if t.size == 0:
+            return np.zeros((0, 5))
+        # only the rows that bracket t: the same values, without copying a long (EMG) table's
+        # columns for every block of a run
+        lo = max(int(np.searchsorted(self.t_s, t.min(), "right")) - 1, 0)
+        hi = min(int(np.searchsorted(self.t_s, t.max(), "left")) + 1, self.t_s.size)
+        ts, vs = self.t_s[lo:hi], self.values[lo:hi]
+        return np.stack([np.interp(t, ts, vs[:, j]) for j in range(5)], axis=1)
 
 
 def _level(levels: dict, m: str) -> float:

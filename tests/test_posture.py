@@ -202,6 +202,14 @@ def test_activation_validation_names_the_muscle_and_time():
         Activation.constant(XYZ=0.3)
 
 
+def test_interpolated_activation_of_a_window_is_that_of_the_whole_table(rng):
+    t = np.sort(rng.random(1000)) * 10
+    v = rng.random((1000, 5))
+    act = Activation(t, v)
+    for q in (np.linspace(-1, 11, 5000), np.linspace(2, 3, 400), t[10:20], t[:1], t[-1:], np.array([-5.0, 20.0])):
+        np.testing.assert_array_equal(act.at(q), np.stack([np.interp(q, t, v[:, j]) for j in range(5)], axis=1))
+
+
 def test_interpolated_activation_holds_at_the_ends():
     act = Activation.from_arrays([0.1, 0.2], CT=[0.2, 0.6])
     np.testing.assert_allclose(act.at([0.0, 0.15, 0.3])[:, posture.MUSCLES.index("CT")], [0.2, 0.4, 0.6])
