@@ -14,6 +14,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+#: resolution of the run figure (the traces are rasterised at it, see :func:`_draw`)
+RUN_DPI = 110
 MUSCLE_COLOURS = {"PCA": "tab:red", "CT": "tab:orange", "TA": "tab:blue", "LCA": "tab:green", "IA": "tab:purple"}
 
 
@@ -137,15 +139,85 @@ def _envelope(t, y, max_points=20000):
     return np.repeat(tt, 2), np.stack([lo, hi], axis=1).ravel()
 
 
-def _draw(ax, t, y, scale=1.0, color="k", lw=0.5, label=None):
-    """A trace; a min/max envelope (pairs of points at the same time, :func:`_envelope`) is filled
-    between its lower and upper curves instead of stroked as a zigzag: the same picture, drawn in
-    a fraction of the time."""
-    t, y = np.asarray(t), np.asarray(y) * scale
+def _bands(t, y, scale=1.0):
+    """(t, lo, hi) of a trace: the pairs of a min/max envelope (:func:`_envelope`), or each sample
+    as a band of its own."""
+    t, y = np.asarray(t, dtype=np.float64), np.asarray(y, dtype=np.float64) * scale
     if t.size >= 4 and t.size % 2 == 0 and np.array_equal(t[0::2], t[1::2]):
-        ax.fill_between(t[0::2], y[0::2], y[1::2], color=color, edgecolor=color, lw=lw, label=label)
-    else:
-        ax.plot(t, y, color=color, lw=lw, label=label)
+        return t[0::2], y[0::2], y[1::2]
+    return t, y, y
+
+
+def _padded(lo, hi, margin=0.05):
+    """matplotlib's default data margins (5 % each side)."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return -1.0, 1.0
+    if hi <= lo:
+        d = abs(lo) * margin or 1.0
+        return lo - d, hi + d
+    d = (hi - lo) * margin
+    return lo - d, hi + d
+
+
+def _draw(ax, traces, dpi, xlim=None, ylim=None):
+    """Traces rasterised at the axes' own pixel size and shown as one image: each pixel column
+    spans the minimum to the maximum of the samples that fall in it (joined to its neighbours,
+    at least ``lw`` points thick), the picture a stroked min/max envelope gives, without
+    matplotlib's path machinery (which took a third of the run figure's time).
+
+    traces: [(t, y, scale, colour, lw, label)], drawn in order; labelled ones get legend entries.
+    """
+    from matplotlib.colors import to_rgba
+
+    bands = [(*_bands(t, y, scale), colour, lw) for t, y, scale, colour, lw, _ in traces]
+    bands = [b for b in bands if b[0].size]
+    if xlim is None:
+        xlim = _padded(min(b[0][0] for b in bands), max(b[0][-1] for b in bands)) if bands else (0.0, 1.0)
+    if ylim is None:
+        finite = [(np.nanmin(b[1]), np.nanmax(b[2])) for b in bands if np.isfinite(b[1]).any()]
+        ylim = _padded(min(f[0] for f in finite), max(f[1] for f in finite)) if finite else (-1.0, 1.0)
+    fig = ax.figure
+    pos = ax.get_position()
+    W = max(1, int(round(pos.width * fig.get_figwidth() * dpi)))
+    H = max(1, int(round(pos.height * fig.get_figheight() * dpi)))
+    img = np.zeros((H, W, 4), dtype=np.uint8)
+    (x0, x1), (y0, y1) = xlim, ylim
+    rows = np.arange(H)[:, None]
+    for t, lo, hi, colour, lw in bands:
+        col = np.floor((t - x0) / (x1 - x0) * W).astype(np.int64)
+        ok = (col >= 0) & (col < W) & np.isfinite(lo) & np.isfinite(hi)
+        if not ok.any():
+            continue
+        col, lo, hi = col[ok], lo[ok], hi[ok]
+        cmin = np.full(W, np.inf)
+        cmax = np.full(W, -np.inf)
+        if np.all(col[1:] >= col[:-1]):  # times in order (always, from a run): one reduction per column
+            starts = np.concatenate([[0], np.flatnonzero(col[1:] != col[:-1]) + 1])
+            cmin[col[starts]] = np.minimum.reduceat(lo, starts)
+            cmax[col[starts]] = np.maximum.reduceat(hi, starts)
+        else:
+            np.minimum.at(cmin, col, lo)
+            np.maximum.at(cmax, col, hi)
+        c0, c1 = col.min(), col.max()
+        have = np.isfinite(cmin[c0:c1 + 1])  # columns between samples take the last one's values
+        idx = np.maximum.accumulate(np.where(have, np.arange(have.size), 0)) + c0
+        cmin[c0:c1 + 1], cmax[c0:c1 + 1] = cmin[idx], cmax[idx]
+        seg_lo, seg_hi = cmin[c0:c1 + 1].copy(), cmax[c0:c1 + 1].copy()
+        seg_lo[1:] = np.minimum(seg_lo[1:], cmax[c0:c1])  # join each column to the one before
+        seg_hi[1:] = np.maximum(seg_hi[1:], cmin[c0:c1])
+        top = np.floor((y1 - seg_hi) / (y1 - y0) * H)
+        bot = np.floor((y1 - seg_lo) / (y1 - y0) * H)
+        thick = max(1, int(np.ceil(lw / 72.0 * dpi)))
+        top = np.clip(top - (thick - 1) // 2, 0, H - 1).astype(np.int64)
+        bot = np.clip(bot + thick // 2, 0, H - 1).astype(np.int64)
+        mask = (rows >= top[None, :]) & (rows <= bot[None, :])
+        img[:, c0:c1 + 1][mask] = np.round(np.array(to_rgba(colour)) * 255).astype(np.uint8)
+    ax.imshow(img, extent=(x0, x1, y0, y1), origin="upper", aspect="auto", interpolation="nearest")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    for _, _, _, colour, lw, label in traces:
+        if label is not None:
+            ax.plot([], [], color=colour, lw=max(lw, 1.5), label=label)
 
 
 def traces(signals) -> dict:
@@ -164,19 +236,20 @@ def plot_run(tr, model, path, extra=None):
     fig = _figure(11.0, h, constrained=False)  # a fixed layout: constrained layout costs a second draw
     gs = fig.add_gridspec(5 + n_extra, 2, left=0.085, right=0.985, top=1 - 0.35 / h, bottom=0.5 / h, hspace=0.45,
                           wspace=0.22)  # fmt: skip
+    t_all = np.asarray(tr["t_s"][0]) if "t_s" in tr else None
+    xlim = _padded(float(t_all[0]), float(t_all[-1])) if t_all is not None and t_all.size else None
     if extra is not None:
         ax = fig.add_subplot(gs[0, :])
-        for name, (te, env) in extra["envelopes"].items():
-            _draw(ax, *_envelope(te, env, 3000), label=name, color=MUSCLE_COLOURS.get(name, "k"), lw=0.9)
+        _draw(ax, [(*_envelope(te, env, 3000), 1.0, MUSCLE_COLOURS.get(name, "k"), 0.9, name)
+                   for name, (te, env) in extra["envelopes"].items()], RUN_DPI, xlim=xlim)  # fmt: skip
         ax.set_ylabel("EMG envelope\n(normalised)")
         ax.set_title(extra.get("title", "EMG"), fontsize=9)
         ax.legend(fontsize=7, ncol=6, loc="upper right")
         ax.tick_params(labelbottom=False)
         ax = fig.add_subplot(gs[1, :], sharex=ax)
-        for m in ("PCA", "CT", "TA", "LCA", "IA"):
-            _draw(ax, *tr[f"activation_{m}"], label=m, color=MUSCLE_COLOURS[m], lw=0.9)
+        _draw(ax, [(*tr[f"activation_{m}"], 1.0, MUSCLE_COLOURS[m], 0.9, m) for m in ("PCA", "CT", "TA", "LCA", "IA")],
+              RUN_DPI, xlim=xlim, ylim=(-0.05, 1.05))  # fmt: skip
         ax.set_ylabel("activation")
-        ax.set_ylim(-0.05, 1.05)
         ax.legend(fontsize=7, ncol=5, loc="upper right")
     # area function
     ax = fig.add_subplot(gs[n_extra, 0])
@@ -193,12 +266,12 @@ def plot_run(tr, model, path, extra=None):
     axes = []
     for i, (key, scale, label) in enumerate(left):
         ax = fig.add_subplot(gs[n_extra + 1 + i, 0], sharex=axes[0] if axes else None)
-        _draw(ax, *tr[key], scale)
+        _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     for i, (key, scale, label) in enumerate(right):
         ax = fig.add_subplot(gs[n_extra + i, 1], sharex=axes[0])
-        _draw(ax, *tr[key], scale)
+        _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
     axes[3].set_xlabel("time (s)")
@@ -208,7 +281,7 @@ def plot_run(tr, model, path, extra=None):
     for ax in fig.axes:
         ax.tick_params(labelsize=7)
         ax.yaxis.set_major_locator(MaxNLocator(4))
-    return save(fig, path, dpi=110)
+    return save(fig, path, dpi=RUN_DPI)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,0 +1,43 @@
+"""The run figure's trace rasteriser (synth.display._draw)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from synth import display
+
+
+def _axes():
+    fig = display._figure(4.0, 2.0, constrained=False)
+    return fig.add_axes((0.1, 0.1, 0.8, 0.8))
+
+
+def _lit(ax):
+    return ax.images[0].get_array()[..., 3] > 0  # (rows, columns), row 0 at the top
+
+
+def test_a_constant_trace_is_one_pixel_row_from_its_first_to_its_last_sample():
+    ax = _axes()
+    t = np.linspace(0.0, 1.0, 5000)
+    display._draw(ax, [(t, np.full_like(t, 0.5), 1.0, "k", 0.5, None)], 100, xlim=(-0.5, 1.5), ylim=(0.0, 1.0))
+    lit = _lit(ax)
+    H, W = lit.shape
+    assert (H, W) == (160, 320)  # the axes' own pixels at 100 dpi
+    cols = np.flatnonzero(lit.any(axis=0))
+    assert cols[0] == W // 4 and cols[-1] == 3 * W // 4  # t = 0 .. 1 of -0.5 .. 1.5
+    assert np.all(lit[:, cols].sum(axis=0) == 1) and np.all(np.flatnonzero(lit.any(axis=1)) == [H // 2])
+
+
+def test_an_envelope_fills_between_its_minimum_and_maximum_and_joins_its_columns():
+    ax = _axes()
+    t = np.repeat(np.linspace(0.0, 1.0, 200), 2)
+    y = np.tile([-0.5, 0.5], 200)  # a band from -0.5 to 0.5 ...
+    y[200:] += 1.0  # ... that jumps up by 1 halfway
+    display._draw(ax, [(t, y, 1.0, "k", 0.5, "band")], 100, xlim=(0.0, 1.0), ylim=(-1.0, 2.0))
+    lit = _lit(ax)
+    H, W = lit.shape
+    rows = lambda c: np.flatnonzero(lit[:, c])
+    assert rows(W // 4)[0] == H // 2 and rows(W // 4)[-1] == 5 * H // 6  # y from 0.5 down to -0.5
+    jump = [c for c in range(1, W) if rows(c).size and rows(c - 1).size and rows(c)[0] < rows(c - 1)[0] - 5]
+    assert len(jump) == 1 and rows(jump[0])[-1] >= rows(jump[0] - 1)[0]  # the jump is drawn, not a gap
+    assert [h.get_label() for h in ax.get_legend_handles_labels()[0]] == ["band"]
