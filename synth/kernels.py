@@ -55,13 +55,15 @@ STATUS_TRACT = 3
 
 @njit(cache=True, nogil=True)
 def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, sup_co, sup_w, sub_n, sub_co, sub_w,
-              lip_mode, lip_coefs, rad_state, const, noise, mem, out, pre):
+              lip_mode, lip_coefs, rad_state, const, noise, mem, out):
     """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[:, 0:n].
 
     drive (m, N_DRIVE): posture drive sampled at drive_rate_Hz from drive_t0_s, covering the
     block.  gstate (6,), rp (12,), the split waves sup_w and sub_w (tract.kernels layout),
     rad_state (2,), mem (N_MEM,) carry over between blocks; sup_co and sub_co are the tubes'
-    split coefficients, sup_n and sub_n their numbers of sections.  pre: (N_PRE,) scratch.
+    split coefficients, sup_n and sub_n their numbers of sections.  rp (N_RULES,) receives the
+    last sample's body-cover parameters.  The glottis state is carried in scalars within the
+    block (glottis.kernels: value types keep the loop free of reference counting).
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sr = const[C_SR]
@@ -81,6 +83,12 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
     a_sup_in0 = sup_co[TK.C_AE, 0]  # attenuation of the first sections (the in-waves reaching the glottis)
     a_sub_in0 = sub_co[TK.C_AE, 0]
     mu = const[C_MU] * const[C_VISC]  # air viscosity in the glottis model (0: Bernoulli flow only)
+    gc = GK.consts(gp)
+    xu, vu, xl, vl, xb, vb = (gstate[GK.X_U], gstate[GK.V_U], gstate[GK.X_L], gstate[GK.V_L], gstate[GK.X_B],
+                              gstate[GK.V_B])  # fmt: skip
+    r = GK.rules_from(rp)
+    status = STATUS_OK
+    done = n
     for s in range(n):
         # ---- 1. posture drive at this sample (linear interpolation) -------------------------
         u = ((i0 + s) * dt - drive_t0_s) * drive_rate_Hz
@@ -104,16 +112,18 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         p_lung = drive[j, DR_PLUNG] + w * (drive[j + 1, DR_PLUNG] - drive[j, DR_PLUNG])
 
         # ---- 2. Titze & Story (2002) rules ------------------------------------------------------
-        GK.rules(eps, a_ta, xi02, s_muc, s_lig, s_ta, gp, rp)
+        r = GK.rules_of(eps, a_ta, xi02, s_muc, s_lig, s_ta, gc)
 
         # ---- 3. masses, under last sample's pressures ------------------------------------------
         ps = mem[M_PS]
         pe = mem[M_PE]
-        status, f_l, f_u = GK.step_forces(gstate, rp, ps, pe, a_sup, gp, rho, mu, dt, pre)
-        if status != 0:
-            return STATUS_GLOTTIS, s
-        pg = (f_l + f_u) / (rp[GK.R_L] * rp[GK.R_T])  # mean intraglottal pressure over the sample
-        au, al, contact = GK.areas(gstate, rp)  # the glottis at the end of the sample
+        xu, vu, xl, vl, xb, vb, f_l, f_u = GK.step_of(xu, vu, xl, vl, xb, vb, r, gc, ps, pe, a_sup, rho, mu, dt)
+        if not (math.isfinite(xu) and math.isfinite(vu) and math.isfinite(xl) and math.isfinite(vl)
+                and math.isfinite(xb) and math.isfinite(vb)):  # fmt: skip
+            status, done = STATUS_GLOTTIS, s
+            break
+        pg = (f_l + f_u) / (r.L * r.T)  # mean intraglottal pressure over the sample
+        au, al, contact = GK.areas_of(xu, xl, r)  # the glottis at the end of the sample
         ag = au if au < al else al
 
         # ---- 4. interactive glottal flow (Titze 1984) + aspiration noise ---------------------
@@ -122,13 +132,14 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         p_inc_epi = a_sup_in0 * sup_w[TK.W_IE, 0]
         r_visc = 0.0
         if a_flow > 0.0 and mu > 0.0:
-            r_visc = GK.slit_viscous_resistance(al + a_pgo, au + a_pgo, rp[GK.R_L], rp[GK.R_T], mu)
+            r_visc = GK.slit_viscous_resistance(al + a_pgo, au + a_pgo, r.L, r.T, mu)
         U = TK.glottal_flow(p_inc_sub, p_inc_epi, a_flow, a_sub, a_sup, rho, c, r_visc)
-        re = rho * abs(U) / (const[C_MU] * rp[GK.R_L])
+        re = rho * abs(U) / (const[C_MU] * r.L)
         if re * re > rec2:
             U += const[C_NGAIN] * (re * re - rec2) * noise[s]
         if not math.isfinite(U):
-            return STATUS_FLOW, s
+            status, done = STATUS_FLOW, s
+            break
 
         # ---- 5. tubes: glottis junction, two half-steps, lips and lungs -------------------------
         o_epi = p_inc_epi + z_sup * U
@@ -156,7 +167,8 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         u_lip = (f_lip - b_lip) / z_lip
         p_out = rad_gain * (u_lip - mem[M_ULIP]) * sr  # p = rho/(2 pi r) dU/dt
         if not math.isfinite(p_out):
-            return STATUS_TRACT, s
+            status, done = STATUS_TRACT, s
+            break
         out[O_CONTACT, s] = contact
         out[O_AREA, s] = a_flow
         out[O_FLOW, s] = U
@@ -179,7 +191,10 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         mem[M_PE] = p_epi
         mem[M_U] = U
         mem[M_ULIP] = u_lip
-    return STATUS_OK, n
+    gstate[GK.X_U], gstate[GK.V_U], gstate[GK.X_L], gstate[GK.V_L], gstate[GK.X_B], gstate[GK.V_B] = xu, vu, xl, vl, xb, vb
+    for k in range(GK.N_RULES):
+        rp[k] = r[k]
+    return status, done
 
 
 def _guard_cache():

@@ -215,7 +215,6 @@ class KernelState:
         self.sup_w, self.sub_w = model.supra.zero_waves(), model.sub.zero_waves()
         self.rad_state = np.zeros(2)
         self.mem = np.zeros(SK.N_MEM)
-        self.pre = np.zeros(GK.N_PRE)
         self.lip_mode = TK.LIPS_RADIATION if tp.lip_radiation else TK.LIPS_OPEN
         self.lip = np.array(TK.lip_radiation_coefficients(model.supra.area_m2[-1], float(sr), tp.sound_speed_m_s))
         c = np.zeros(SK.N_CONST)
@@ -238,7 +237,7 @@ class KernelState:
         """Samples i0 .. i0 + n - 1 into out[:, :n] (out: (SK.N_OUT, >= n)); returns (status, k)."""
         return SK.run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, self.gp, self.gstate, self.rp, self.sup_n,
                             self.sup_co, self.sup_w, self.sub_n, self.sub_co, self.sub_w, self.lip_mode, self.lip,
-                            self.rad_state, self.const, noise, self.mem, out, self.pre)  # fmt: skip
+                            self.rad_state, self.const, noise, self.mem, out)  # fmt: skip
 
 
 @translating

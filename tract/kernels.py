@@ -105,37 +105,23 @@ def merge_waves(w, n):
 @njit(cache=True, inline="always")
 def scatter_even(w, co, n):
     """Scatter the inner junctions j = 2, 4, ... <= n - 1 of a tube of n sections (in place)."""
-    oe = w[W_OE]
-    oo = w[W_OO]
-    ie = w[W_IE]
-    io = w[W_IO]
-    re = co[C_RE]
-    ae = co[C_AE]
-    ao = co[C_AO]
     for i in range(1, (n + 1) // 2):  # junction 2i joins sections 2i - 1 (odd, i - 1) and 2i (even, i)
-        f = ao[i - 1] * oo[i - 1]
-        b = ae[i] * ie[i]
-        psi = re[i] * (f - b)
-        io[i - 1] = b + psi
-        oe[i] = f + psi
+        f = co[C_AO, i - 1] * w[W_OO, i - 1]
+        b = co[C_AE, i] * w[W_IE, i]
+        psi = co[C_RE, i] * (f - b)
+        w[W_IO, i - 1] = b + psi
+        w[W_OE, i] = f + psi
 
 
 @njit(cache=True, inline="always")
 def scatter_odd(w, co, n):
     """Scatter the inner junctions j = 1, 3, ... <= n - 1 of a tube of n sections (in place)."""
-    oe = w[W_OE]
-    oo = w[W_OO]
-    ie = w[W_IE]
-    io = w[W_IO]
-    ro = co[C_RO]
-    ae = co[C_AE]
-    ao = co[C_AO]
     for i in range(n // 2):  # junction 2i + 1 joins sections 2i (even, i) and 2i + 1 (odd, i)
-        f = ae[i] * oe[i]
-        b = ao[i] * io[i]
-        psi = ro[i] * (f - b)
-        ie[i] = b + psi
-        oo[i] = f + psi
+        f = co[C_AE, i] * w[W_OE, i]
+        b = co[C_AO, i] * w[W_IO, i]
+        psi = co[C_RO, i] * (f - b)
+        w[W_IE, i] = b + psi
+        w[W_OO, i] = f + psi
 
 
 @njit(cache=True)
