@@ -274,14 +274,54 @@ def plot_run(tr, model, path, extra=None):
         _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
+    bottom = {axes[3], axes[-1], fig.axes[0] if extra is None else fig.axes[1], fig.axes[n_extra]}
+    for ax in fig.axes:  # shared time axes: tick labels under the bottom panel of each column
+        _light_ticks(ax, xlabels=ax in bottom)
     axes[3].set_xlabel("time (s)")
     axes[-1].set_xlabel("time (s)")
-    for ax in axes[:3] + axes[4:-1]:  # shared time axes: tick labels under the bottom panel of each column
-        ax.tick_params(labelbottom=False)
-    for ax in fig.axes:
-        ax.tick_params(labelsize=7)
-        ax.yaxis.set_major_locator(MaxNLocator(4))
     return save(fig, path, dpi=RUN_DPI)
+
+
+def _light_ticks(ax, xlabels=True, nx=6, ny=4, fontsize=7):
+    """Tick marks as one line collection per axis and their labels as plain texts, with the axis
+    labels placed beside them.  matplotlib's own ticks are two lines and two texts each, set up
+    for every tick of every panel: they took most of the run figure's time."""
+    from matplotlib.collections import LineCollection
+    from matplotlib.ticker import ScalarFormatter
+
+    fig = ax.figure
+    pos = ax.get_position()
+    w_pt = pos.width * fig.get_figwidth() * 72.0
+    h_pt = pos.height * fig.get_figheight() * 72.0
+    length, pad = 3.5, 3.5  # points, matplotlib's defaults
+    labels_x = labels_y = []
+    ticks = {}
+    for which, n, lim in (("x", nx, ax.get_xlim()), ("y", ny, ax.get_ylim())):
+        lo, hi = min(lim), max(lim)
+        vals = [v for v in MaxNLocator(n).tick_values(lo, hi) if lo - 1e-9 * (hi - lo) <= v <= hi + 1e-9 * (hi - lo)]
+        fmt = ScalarFormatter(useOffset=False)
+        fmt.create_dummy_axis()
+        fmt.axis.set_view_interval(lo, hi)
+        fmt.axis.set_data_interval(lo, hi)
+        ticks[which] = (vals, fmt.format_ticks(vals) if vals else [])
+    ax.set_xticks([])
+    ax.set_yticks([])
+    xv, xl = ticks["x"]
+    yv, yl = ticks["y"]
+    xt, yt = ax.get_xaxis_transform(), ax.get_yaxis_transform()  # (data, axes) and (axes, data)
+    ax.add_collection(LineCollection([[(v, 0.0), (v, -length / h_pt)] for v in xv], colors="k", linewidths=0.8,
+                                     transform=xt, clip_on=False), autolim=False)  # fmt: skip
+    ax.add_collection(LineCollection([[(0.0, v), (-length / w_pt, v)] for v in yv], colors="k", linewidths=0.8,
+                                     transform=yt, clip_on=False), autolim=False)  # fmt: skip
+    if xlabels:
+        for v, text in zip(xv, xl):
+            ax.text(v, -(length + pad) / h_pt, text, transform=xt, ha="center", va="top", fontsize=fontsize)
+    for v, text in zip(yv, yl):
+        ax.text(-(length + pad) / w_pt, v, text, transform=yt, ha="right", va="center", fontsize=fontsize)
+    label_w = 0.6 * fontsize * max((len(t) for t in yl), default=1)  # width of the widest label (points)
+    ax.yaxis.set_label_coords(-(length + pad + label_w + 4.0) / w_pt, 0.5)
+    ax.xaxis.set_label_coords(0.5, -(length + pad + (1.3 * fontsize if xlabels else 0.0) + 4.0) / h_pt)
+    ax.xaxis.label.set_va("top")
 
 
 # ----------------------------------------------------------------------------------------------
