@@ -50,11 +50,16 @@ class DiskSink:
         self.lo = np.full((len(self.rows), nb), np.inf)
         self.hi = np.full((len(self.rows), nb), -np.inf)
         self.p_out_peak = 0.0
+        self.buf = None
 
     def write(self, i0: int, t_s: np.ndarray, out: np.ndarray) -> None:
         m = t_s.size
         self.npz.append("t_s", t_s)
-        x = out[self.rows].astype(SIGNAL_DTYPE)  # (keys, m), in SIGNAL_KEYS order
+        if self.buf is None or self.buf.shape[1] < m:  # one float32 buffer for every block
+            self.buf = np.empty((len(self.rows), m), dtype=SIGNAL_DTYPE)
+        x = self.buf[:, :m]  # (keys, m), in SIGNAL_KEYS order
+        for j, row in enumerate(self.rows):  # row by row: a third of the time of out[rows].astype()
+            x[j] = out[row]
         for k, row in zip(SIGNAL_KEYS[1:], x):
             self.npz.append(k, row)
         B = self.bin
