@@ -5,8 +5,9 @@ Per sample (the order of LeTalker and the TBCM):
 1. interpolate the control-rate posture drive (vocal-process opening, strain, TA activation,
    layer stresses, posterior-glottis area, lung pressure) to the sample time;
 2. the Titze & Story (2002) rules give the body-cover masses and stiffnesses;
-3. one RK4 step of the masses under the aerodynamic forces of the previous sample's pressures
-   on the glottis at the start of the sample (their mean is the output p_glottis);
+3. one step of the masses (Heun; RK4 with mechanics_stages = 4) under the aerodynamic forces
+   of the previous sample's pressures on the glottis at the start of the sample (their mean is
+   the output p_glottis);
 4. glottal area (membranous + posterior) and the interactive flow from the incident waves
    (Titze 1984), plus aspiration noise above the critical Reynolds number;
 5. the flow enters both tubes at the glottis junction, the tubes scatter in two half-steps,
