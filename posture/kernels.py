@@ -38,8 +38,10 @@ All kernels are pure: they write into arrays they are given and return a status 
 The helpers that take arrays (``kinematics``, ``_interp_row``) are inlined at numba's IR level
 (``inline="always"``): a call between separately compiled numba functions passes each array as a
 structure and counts references to it, about 10 % of the RHS; the same outputs to the bit, and no
-longer to compile.  The tissue strains are written out in the RHS's loop instead: inlined at the
-IR level, that helper (a tuple returned from three branches) made the RHS 1.9 times slower.
+longer to compile.  The tissue strains are written out in the RHS's loop instead: as an inlined
+helper taking the arrays and returning from three branches, it made the RHS 2.5 times slower
+(340 against 136 ns per evaluation; numba counts references to an inlined helper's array
+arguments where it branches, see glottis.kernels).
 """
 
 from __future__ import annotations
@@ -178,9 +180,8 @@ def rhs(y, act, scal, tis, dydt):
 
     # ---- Kelvin force and active stress of every tissue (eqs. 11-12) -----------------------
     for i in range(7):
-        # strain and strain rate of tissue i (see the module docstring for the choices); written
-        # out here: as an inlined helper returning a tuple from three branches it made the RHS
-        # twice as slow
+        # strain and strain rate of tissue i (see the module docstring for the choices), written
+        # out here (as an inlined helper it made the RHS 2.5 times slower)
         L = tis[i, C_L]
         if i < 3:  # LCA, IA, PCA: rotation of the arytenoid
             k = -scal[S_ROT_STRAIN] * tis[i, C_GAMMA] / L
