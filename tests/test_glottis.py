@@ -22,6 +22,15 @@ def test_kernel_index_constants_match_parameter_layout():
     assert KERNEL_FIELDS[GK.G_L0] == "rest_length_m" and KERNEL_FIELDS[GK.G_DELTA] == "closed_area_m2"
     assert KERNEL_FIELDS[GK.G_ZU] == "zeta_upper" and KERNEL_FIELDS[GK.G_SEP] == "separation_ratio"
     assert KERNEL_FIELDS[GK.G_STAGES] == "mechanics_stages"
+    # the value types of the audio loop follow the same layouts
+    assert len(GK.Consts._fields) == GK.N_G and tuple(GK.consts(GP)) == tuple(GP)
+    c = GK.Consts._fields
+    assert (c.index("L0"), c.index("zu"), c.index("sep"), c.index("delta"), c.index("stages")) == (
+        GK.G_L0, GK.G_ZU, GK.G_SEP, GK.G_DELTA, GK.G_STAGES)  # fmt: skip
+    r = GK.Rules._fields
+    assert len(r) == GK.N_RULES and (r.index("L"), r.index("k_c"), r.index("xi_l")) == (GK.R_L, GK.R_KC, GK.R_XIL)
+    m = GK.Mech._fields
+    assert len(m) == GK.N_PRE and (m.index("d_u"), m.index("im_b"), m.index("c_l")) == (GK.P_DU, GK.P_IMB, GK.P_CL)
 
 
 def _random_rules(rng):
