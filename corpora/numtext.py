@@ -62,27 +62,25 @@ def parse_table(buf, delim, ncol, pow10, out):
             sig = 0  # significant digits kept in mant
             exp10 = 0
             digits = 0
-            while i < n and 48 <= buf[i] <= 57:
+            frac = False  # past the decimal point
+            while i < n:
+                if buf[i] == _DOT and not frac:
+                    frac = True
+                    i += 1
+                    continue
+                if not 48 <= buf[i] <= 57:
+                    break
                 d = buf[i] - 48
-                if sig < 19:
+                if sig < 19:  # a digit kept (leading zeros only move the decimal exponent)
                     if sig > 0 or d != 0:
                         mant = mant * np.uint64(10) + np.uint64(d)
                         sig += 1
-                else:
+                    if frac:
+                        exp10 -= 1
+                elif not frac:  # an integer digit beyond the 19 kept
                     exp10 += 1
                 digits += 1
                 i += 1
-            if i < n and buf[i] == _DOT:
-                i += 1
-                while i < n and 48 <= buf[i] <= 57:
-                    d = buf[i] - 48
-                    if sig < 19:
-                        if sig > 0 or d != 0:
-                            mant = mant * np.uint64(10) + np.uint64(d)
-                            sig += 1
-                        exp10 -= 1
-                    digits += 1
-                    i += 1
             if digits == 0:
                 return IRREGULAR, rows
             if i < n and (buf[i] == _E or buf[i] == _e):
