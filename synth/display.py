@@ -274,7 +274,7 @@ def plot_run(tr, model, path, extra=None):
         _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
         ax.set_ylabel(label, fontsize=8)
         axes.append(ax)
-    bottom = {axes[3], axes[-1], fig.axes[0] if extra is None else fig.axes[1], fig.axes[n_extra]}
+    bottom = {axes[3], axes[-1], fig.axes[n_extra]} | ({fig.axes[1]} if extra is not None else set())
     for ax in fig.axes:  # shared time axes: tick labels under the bottom panel of each column
         _light_ticks(ax, xlabels=ax in bottom)
     axes[3].set_xlabel("time (s)")

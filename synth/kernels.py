@@ -55,16 +55,16 @@ STATUS_TRACT = 3
 
 
 @njit(cache=True, nogil=True)
-def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, sup_co, sup_w, sub_n, sub_co, sub_w,
+def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, sup_n, sup_co, sup_w, sub_n, sub_co, sub_w,
               lip_mode, lip_coefs, rad_state, const, noise, mem, out):
     """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[:, 0:n].
 
     drive (m, N_DRIVE): posture drive sampled at drive_rate_Hz from drive_t0_s, covering the
-    block.  gstate (6,), rp (12,), the split waves sup_w and sub_w (tract.kernels layout),
+    block.  gstate (6,), the split waves sup_w and sub_w (tract.kernels layout),
     rad_state (2,), mem (N_MEM,) carry over between blocks; sup_co and sub_co are the tubes'
-    split coefficients, sup_n and sub_n their numbers of sections.  rp (N_RULES,) receives the
-    last sample's body-cover parameters.  The glottis state is carried in scalars within the
-    block (glottis.kernels: value types keep the loop free of reference counting).
+    split coefficients, sup_n and sub_n their numbers of sections.  The glottis state is carried
+    in scalars within the block (glottis.kernels: value types keep the loop free of reference
+    counting).
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sr = const[C_SR]
@@ -87,7 +87,6 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
     gc = GK.consts(gp)
     xu, vu, xl, vl, xb, vb = (gstate[GK.X_U], gstate[GK.V_U], gstate[GK.X_L], gstate[GK.V_L], gstate[GK.X_B],
                               gstate[GK.V_B])  # fmt: skip
-    r = GK.rules_from(rp)
     status = STATUS_OK
     done = n
     for s in range(n):
@@ -193,8 +192,6 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gp, gstate, rp, sup_n, su
         mem[M_U] = U
         mem[M_ULIP] = u_lip
     gstate[GK.X_U], gstate[GK.V_U], gstate[GK.X_L], gstate[GK.V_L], gstate[GK.X_B], gstate[GK.V_B] = xu, vu, xl, vl, xb, vb
-    for k in range(GK.N_RULES):
-        rp[k] = r[k]
     return status, done
 
 

@@ -209,7 +209,6 @@ class KernelState:
         sr = model.sr_Hz
         self.gp = model.glottis_params.kernel_args()
         self.gstate = np.zeros(GK.N_STATE)
-        self.rp = np.zeros(GK.N_RULES)
         self.sup_n, self.sub_n = model.supra.n_sections, model.sub.n_sections
         self.sup_co, self.sub_co = model.supra.coefs, model.sub.coefs
         self.sup_w, self.sub_w = model.supra.zero_waves(), model.sub.zero_waves()
@@ -235,7 +234,7 @@ class KernelState:
     def run(self, i0: int, n: int, drive: np.ndarray, drive_t0_s: float, drive_rate_Hz: float, noise: np.ndarray,
             out: np.ndarray):
         """Samples i0 .. i0 + n - 1 into out[:, :n] (out: (SK.N_OUT, >= n)); returns (status, k)."""
-        return SK.run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, self.gp, self.gstate, self.rp, self.sup_n,
+        return SK.run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, self.gp, self.gstate, self.sup_n,
                             self.sup_co, self.sup_w, self.sub_n, self.sub_co, self.sub_w, self.lip_mode, self.lip,
                             self.rad_state, self.const, noise, self.mem, out)  # fmt: skip
 
