@@ -73,8 +73,9 @@ def test_a_full_disk_mid_run_or_at_the_last_write_keeps_the_earlier_result(tmp_p
     reasons = {
         # half-way through the last array: its third of the run fails with EFBIG
         last.header_offset + last.file_size // 2: "File too large",
-        # inside the central directory: the last write is cut short without an error
-        size - 10: "the file came out short: is the disk full?",
+        # inside the central directory: the last write is cut short without an error, and the
+        # write of its remainder (synth.results.npzstream continues a short write) fails with EFBIG
+        size - 10: "File too large",
     }
     for limit, reason in reasons.items():
         r = _run_limited(limit, "run", cfg, "-o", out, "--force", "--no-progress")

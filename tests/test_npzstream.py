@@ -1,10 +1,13 @@
 """synth.results.npzstream: an .npz laid out before it is filled, block by block."""
 
+import errno
+import os
 import zipfile
 
 import numpy as np
 import pytest
 
+from synth.results import npzstream
 from synth.results.npzstream import NpzStream
 
 
@@ -45,3 +48,85 @@ def test_overfilled_and_unfilled_arrays_are_refused(tmp_path):
     s.append("a", np.zeros(3))
     with pytest.raises(ValueError, match="arrays not filled: b.npy"):
         s.close()
+
+
+def _arrays(rng):
+    n = 3001
+    return {"t_s": np.arange(n) / 7.0, "x": rng.normal(size=n).astype(np.float32), "empty": np.zeros(0, np.float32)}
+
+
+def _write(path, arrays, block=500):
+    s = NpzStream(path, {k: (v.dtype, v.size) for k, v in arrays.items()})
+    for i0 in range(0, max(v.size for v in arrays.values()), block):
+        for k, v in arrays.items():
+            s.append(k, v[i0:i0 + block])
+    s.close()
+
+
+def _open_fds():
+    return len(os.listdir("/proc/self/fd"))
+
+
+def test_short_writes_are_completed_and_give_the_same_bytes(tmp_path, rng, monkeypatch):
+    """os.pwrite may write less than asked (a disk filling within the write, NFS, a signal): the
+    rest is written again, so the file is byte for byte the one of whole writes."""
+    arrays = _arrays(rng)
+    _write(tmp_path / "whole.npz", arrays)
+    real = os.pwrite
+    calls = []
+
+    def short(fd, data, pos):
+        k = min(len(data), 1 + 37 * (len(calls) % 4))  # 1, 38, 75 or 112 bytes at a time
+        calls.append(k)
+        return real(fd, memoryview(data)[:k], pos)
+
+    monkeypatch.setattr(npzstream.os, "pwrite", short)
+    _write(tmp_path / "short.npz", arrays)
+    monkeypatch.undo()
+    assert len(calls) > 100  # the writes were indeed cut short
+    assert (tmp_path / "short.npz").read_bytes() == (tmp_path / "whole.npz").read_bytes()
+    with zipfile.ZipFile(tmp_path / "short.npz") as z:
+        assert z.testzip() is None
+    d = np.load(tmp_path / "short.npz")
+    for k, v in arrays.items():
+        np.testing.assert_array_equal(d[k], v)
+
+
+@pytest.mark.parametrize("where", ["layout", "append", "close"])
+@pytest.mark.parametrize("fault", ["nothing written", "ENOSPC"])
+def test_a_write_that_fails_raises_oserror_and_closes_the_file(tmp_path, rng, monkeypatch, where, fault):
+    """A write that makes no progress is an OSError(ENOSPC) naming the file; any OSError of a write
+    comes through.  Either way the descriptor is closed (by the constructor itself when the layout
+    fails, which also removes the file; by abort() or close() otherwise)."""
+    arrays = _arrays(rng)
+    path = tmp_path / "s.npz"
+    real = os.pwrite
+    armed = {"on": where == "layout"}
+
+    def failing(fd, data, pos):
+        if not armed["on"]:
+            return real(fd, data, pos)
+        if fault == "ENOSPC":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(fd, memoryview(data)[:0], pos)  # a short write of 0 bytes, again and again
+
+    monkeypatch.setattr(npzstream.os, "pwrite", failing)
+    before = _open_fds()
+    with pytest.raises(OSError) as e:
+        s = NpzStream(path, {k: (v.dtype, v.size) for k, v in arrays.items()})
+        for k, v in arrays.items():
+            if where == "append":
+                armed["on"] = True
+            s.append(k, v)
+        armed["on"] = True
+        s.close()
+    assert e.value.errno == errno.ENOSPC
+    if fault == "nothing written":
+        assert e.value.filename == str(path) and "the file system took none of the last" in e.value.strerror
+    if where == "layout":
+        assert not path.exists()
+    if where == "append":
+        s.abort()  # what the caller does (synth.results.output.write_run)
+    assert _open_fds() == before
+    if where != "layout":
+        s.abort()  # closing again is harmless

@@ -9,10 +9,17 @@ a ZIP64 extra field with its sizes, and the CRC-32 of every entry is accumulated
 arrive (in order: blocks must be written in sequence for each array) and patched into the local
 headers when the file is closed, before the central directory is written.  Time stamps are fixed
 (1980-01-01), so the same arrays give the same bytes.
+
+Every write goes through :func:`_pwrite_all`: ``os.pwrite`` may write fewer bytes than asked (a
+disk filling up within the write, a file-size limit, NFS, a signal arriving mid-write), so the
+rest is written again until all of it is in or the system says why not (an OSError: ENOSPC,
+EFBIG, ...); a write that makes no progress at all is an OSError(ENOSPC).  A file whose layout
+fails is closed and removed.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import struct
 import zlib
@@ -34,6 +41,19 @@ def _npy_header(dtype: np.dtype, n: int) -> bytes:
     return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(body)) + body
 
 
+def _pwrite_all(fd: int, data, pos: int, path) -> None:
+    """Write all of ``data`` at offset ``pos`` of ``fd``: a short write is continued with the
+    remainder; one that writes nothing raises OSError(ENOSPC) naming ``path``."""
+    view = memoryview(data).cast("B")
+    done = 0
+    while done < len(view):
+        n = os.pwrite(fd, view[done:], pos + done)
+        if n <= 0:
+            raise OSError(errno.ENOSPC, f"no space left: the file system took none of the last {len(view) - done} "
+                                        f"bytes (at byte {pos + done})", str(path))  # fmt: skip
+        done += n
+
+
 class NpzStream:
     """Lay out ``path`` for arrays ``{name: (dtype, n)}`` and fill them by :meth:`append`."""
 
@@ -41,18 +61,23 @@ class NpzStream:
         self.path = Path(path)
         self.entries = []  # (name, header offset, data offset, npy header length, total bytes, dtype)
         self.fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        pos = 0
-        for name, (dtype, n) in arrays.items():
-            dtype = np.dtype(dtype)
-            fname = f"{name}.npy".encode("utf-8")
-            hdr = _npy_header(dtype, n)
-            size = len(hdr) + n * dtype.itemsize
-            local = self._local_header(fname, 0, size)
-            os.pwrite(self.fd, local + hdr, pos)
-            data_pos = pos + len(local) + len(hdr)
-            self.entries.append({"name": fname, "offset": pos, "data": data_pos, "size": size, "dtype": dtype,
-                                 "n": n, "filled": 0, "crc": zlib.crc32(hdr)})  # fmt: skip
-            pos = data_pos + n * dtype.itemsize
+        try:
+            pos = 0
+            for name, (dtype, n) in arrays.items():
+                dtype = np.dtype(dtype)
+                fname = f"{name}.npy".encode("utf-8")
+                hdr = _npy_header(dtype, n)
+                size = len(hdr) + n * dtype.itemsize
+                local = self._local_header(fname, 0, size)
+                _pwrite_all(self.fd, local + hdr, pos, self.path)
+                data_pos = pos + len(local) + len(hdr)
+                self.entries.append({"name": fname, "offset": pos, "data": data_pos, "size": size, "dtype": dtype,
+                                     "n": n, "filled": 0, "crc": zlib.crc32(hdr)})  # fmt: skip
+                pos = data_pos + n * dtype.itemsize
+        except BaseException:  # no descriptor left open, no half-laid-out file left behind
+            self.abort()
+            self.path.unlink(missing_ok=True)
+            raise
         self.end = pos
         self.index = {e["name"].decode()[:-4]: e for e in self.entries}
 
@@ -69,7 +94,7 @@ class NpzStream:
         if e["filled"] + x.size > e["n"]:
             raise ValueError(f"{self.path}: {name} would get more than its {e['n']} items")
         buf = memoryview(x).cast("B")
-        os.pwrite(self.fd, buf, e["data"] + e["filled"] * e["dtype"].itemsize)
+        _pwrite_all(self.fd, buf, e["data"] + e["filled"] * e["dtype"].itemsize, self.path)
         e["crc"] = zlib.crc32(buf, e["crc"])
         e["filled"] += x.size
 
@@ -79,9 +104,18 @@ class NpzStream:
         if short:
             self.abort()
             raise ValueError(f"{self.path}: arrays not filled: {', '.join(short)}")
+        try:
+            self._finish()
+        except BaseException:
+            self.abort()
+            raise
+        fd, self.fd = self.fd, None
+        os.close(fd)  # (NFS may report a failed write only here: an OSError, the descriptor closed)
+
+    def _finish(self) -> None:
         central = []
         for e in self.entries:
-            os.pwrite(self.fd, struct.pack("<I", e["crc"]), e["offset"] + 14)
+            _pwrite_all(self.fd, struct.pack("<I", e["crc"]), e["offset"] + 14, self.path)
             extra = struct.pack("<HHQQQ", 0x0001, 24, e["size"], e["size"], e["offset"])
             central.append(struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, _VERSION, _VERSION, 0x0800, 0, _DOS_TIME,
                                        _DOS_DATE, e["crc"], 0xFFFFFFFF, 0xFFFFFFFF, len(e["name"]), len(extra), 0,
@@ -92,11 +126,10 @@ class NpzStream:
         z64_end = struct.pack("<IQHHIIQQQQ", 0x06064B50, 44, _VERSION, _VERSION, 0, 0, k, k, len(cd), cd_pos)
         locator = struct.pack("<IIQI", 0x07064B50, 0, cd_pos + len(cd), 1)
         eocd = struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, 0xFFFF, 0xFFFF, 0xFFFFFFFF, 0xFFFFFFFF, 0)
-        os.pwrite(self.fd, cd + z64_end + locator + eocd, cd_pos)
-        os.close(self.fd)
-        self.fd = None
+        _pwrite_all(self.fd, cd + z64_end + locator + eocd, cd_pos, self.path)
 
     def abort(self) -> None:
+        """Close the file without finishing it (idempotent; the caller removes it)."""
         if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
+            fd, self.fd = self.fd, None
+            os.close(fd)

@@ -30,6 +30,13 @@ of each cycle above 35 % of that cycle's peak contact (the criterion-level EGG m
 ``OUT/results.csv`` gains a row as each run finishes; a sweep started again on the same OUT runs
 only the runs that are missing, and at the end the table is rewritten in run order, so the same
 experiment and seed always give the same table, byte for byte.
+
+A worker that dies mid-sweep (killed, out of memory, a crash in compiled code) costs only time:
+the scheduler gives its tasks to the other workers (and a local cluster's nanny starts it again),
+and the task is run again.  Rows are kept by run id, so a run delivered twice still makes one row.
+A task whose workers keep dying (more than ``distributed.scheduler.allowed-failures`` times,
+default 3) is split into single runs, and a single run that still kills its worker is recorded as
+a failed run (its status says so), like any run that fails.
 """
 
 from __future__ import annotations
@@ -211,6 +218,61 @@ def batch_runs(runs: list, n_workers: int) -> list:
     return [head[i:i + k] for i in range(0, len(head), k)] + [[r] for r in runs[len(runs) - tail:]]
 
 
+def _record(rows: list, done: dict, cols, writer) -> int:
+    """Add ``rows`` (one task's rows) to ``done`` (keyed by run id) and to the table being
+    written; a run already there (a task delivered twice, a run resumed) is skipped: each run is
+    one row.  Returns how many rows were new."""
+    new = 0
+    for row in rows:
+        rid = int(row["run_id"])
+        if rid in done:
+            continue
+        line = [_fmt(row.get(c, "")) for c in cols]
+        writer.writerow(line)
+        done[rid] = dict(zip(cols, line))
+        new += 1
+    return new
+
+
+def _killed_rows(batch: list, exc) -> list:
+    """The rows of a run whose worker died every time it ran it (distributed.KilledWorker)."""
+    tries = f"{exc.allowed_failures + 1} times" if isinstance(getattr(exc, "allowed_failures", None), int) else "again"
+    return [{"run_id": r["run_id"], **{f"factor:{k}": v for k, v in r["factors"].items()},
+             "status": f"error: the Dask worker running it died {tries}, each time it ran it ({type(exc).__name__})"}
+            for r in batch]  # fmt: skip
+
+
+def _gather(client, exp: dict, batches: list, digest: str, on_rows) -> None:
+    """Submit the batches and pass each one's rows to ``on_rows`` as they finish.  A batch
+    whose workers kept dying is submitted again as single runs; a single run that keeps killing
+    its worker comes back as a failed row.  Any other failure of the cluster is a SynthError."""
+    from distributed import KilledWorker, as_completed
+
+    def submit(b):
+        return client.submit(run_batch, exp, b, key=f"synth-runs-{digest[:12]}-{b[0]['run_id']}-{len(b)}", pure=False)
+
+    futures = {}
+    for b in batches:
+        futures[submit(b)] = b
+    pending = as_completed(list(futures))
+    for fut in pending:
+        batch = futures.pop(fut)
+        try:
+            rows = fut.result()
+        except KilledWorker as exc:
+            if len(batch) > 1:
+                for r in batch:
+                    f1 = submit([r])
+                    futures[f1] = [r]
+                    pending.add(f1)
+                continue
+            rows = _killed_rows(batch, exc)
+        except Exception as exc:
+            raise SynthError(f"the Dask cluster failed during the sweep ({type(exc).__name__}: {exc}); the runs "
+                             "finished so far are kept: run the same sweep again to run the rest") from exc  # fmt: skip
+        on_rows(rows)
+
+
 def columns(exp: dict) -> list:
     from ..measures import analysis
 
@@ -308,22 +370,17 @@ def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo
             n_workers = len(client.scheduler_info().get("workers", {}))
             t_runs = time.perf_counter()
             with Progress(len(runs), "sweep", enabled=progress, unit="runs") as bar:
-                from distributed import as_completed
+                synced = [time.monotonic()]
 
-                batches = batch_runs(runs, n_workers)
-                futures = [client.submit(run_batch, exp, b, key=f"synth-runs-{digest[:12]}-{b[0]['run_id']}-{len(b)}",
-                                         pure=False) for b in batches]  # fmt: skip
-                synced = time.monotonic()
-                for fut in as_completed(futures):
-                    rows = fut.result()
-                    for row in rows:
-                        w.writerow([_fmt(row.get(c, "")) for c in cols])
-                        done[row["run_id"]] = {c: _fmt(row.get(c, "")) for c in cols}
+                def on_rows(rows):
+                    n_new = _record(rows, done, cols, w)
                     f.flush()  # a killed sweep keeps every finished row (the OS holds them) ...
-                    if time.monotonic() - synced > 1.0:  # ... and a crashed machine all but the last second's
+                    if time.monotonic() - synced[0] > 1.0:  # ... and a crashed machine all but the last second's
                         os.fsync(f.fileno())
-                        synced = time.monotonic()
-                    bar.update(len(rows))
+                        synced[0] = time.monotonic()
+                    bar.update(n_new)
+
+                _gather(client, exp, batch_runs(runs, n_workers), digest, on_rows)
             t_done = time.perf_counter()
     _write_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
     import threading
@@ -373,7 +430,10 @@ class _client:
 
         import dask
 
-        logging.getLogger("distributed").setLevel(logging.ERROR)
+        # Dask's own log stays quiet: what matters reaches the sweep through its tasks (a failed
+        # run is a row; a worker that dies has its tasks run again, and logs a traceback or a
+        # "Couldn't gather keys" of the results it held, which are computed again)
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         try:
             if self.scheduler:
                 self.client = Client(self.scheduler, timeout="20s")
@@ -391,7 +451,7 @@ class _client:
                                       "distributed.admin.system-monitor.interval": "2s",
                                       "distributed.scheduler.work-stealing": False}):  # fmt: skip
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                dashboard_address=":0", silence_logs=logging.ERROR,
+                                                dashboard_address=":0", silence_logs=logging.CRITICAL,
                                                 preload=["synth.sweep._dask_preload"])  # fmt: skip
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as exc:
