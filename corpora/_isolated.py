@@ -15,22 +15,25 @@ from .errors import ParameterError
 TIMEOUT_S = 120.0
 
 
-def _child(conn, fn_name, path):
+def _child(conn, fn_name, path, args):
     from . import emg
 
     try:
-        conn.send(("ok", getattr(emg, fn_name)(path)))
+        conn.send(("ok", getattr(emg, fn_name)(path, *args)))
+    except ParameterError as exc:  # the file refused with its own message (e.g. too long)
+        conn.send(("refused", str(exc)))
     except Exception as exc:  # reported to the parent as a bad file
         conn.send(("error", emg._one_line(exc)))
     finally:
         conn.close()
 
 
-def call(fn_name: str, path, what: str):
-    """``corpora.emg.<fn_name>(path)`` in a spawned process; ParameterError if it fails or crashes."""
+def call(fn_name: str, path, what: str, *args):
+    """``corpora.emg.<fn_name>(path, *args)`` in a spawned process; ParameterError if it fails or
+    crashes (a ParameterError it raises itself keeps its message)."""
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, fn_name, str(path)), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, fn_name, str(path), args), daemon=True)
     proc.start()
     child.close()
     try:
@@ -46,6 +49,8 @@ def call(fn_name: str, path, what: str):
         parent.close()
     if status == "ok":
         return value
+    if status == "refused":
+        raise ParameterError(value)
     if status == "crash" or proc.exitcode not in (0, None):
         raise ParameterError(f"{path}: not a readable {what} (its reader crashed on it)")
     raise ParameterError(f"{path}: not a readable {what} ({value})")

@@ -11,10 +11,14 @@ corpora.emg refuses a damaged or truncated EMG file instead of reading it short.
 
 Everything here reads headers only, never samples, and returns None where it does not
 recognise a file: the reader then reports what it finds.
+
+A file too long to read at once (more than :data:`MAX_EMG_VALUES` values) is refused by
+:func:`check_size`, with the number of pieces to split it into.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 import zlib
@@ -243,3 +247,58 @@ def hdf5_cut(path) -> str | None:
     if declared <= size:
         return None
     return f"its HDF5 superblock declares {declared} bytes, {size} are present"
+
+
+# ----------------------------------------------------------------------------------------------
+# long recordings
+# ----------------------------------------------------------------------------------------------
+#: The most values (samples x columns read, a CSV's time column included) an EMG file may hold
+#: for a reader to take it: 50 million, a little over 10 minutes of 8 channels at 10 kHz (48
+#: million).  A reader holds the whole recording in memory as float64 and the processing filters
+#: each channel at its full rate, so the peak memory of reading and processing grows with the
+#: values: about 35 bytes a value for CSV/TSV (the text, the parsed table, the channels), 18 for
+#: EDF (benchmarks/bench_long_emg.py: 11.4 GB and 5.2 GB for an hour of 8 channels at 10 kHz),
+#: i.e. about 1.8 GB for a CSV at the limit.  What comes after
+#: (activations at 1 kHz, the synthesis streaming to disk a block at a time) holds far less.  A
+#: file over the limit is refused from its header or its size, before a sample is read.
+MAX_EMG_VALUES = 50_000_000
+
+
+def _seconds(x: float) -> str:
+    return f"{x:.0f} s" if x >= 100 else f"{x:.3g} s"
+
+
+def too_long(path, samples: int, columns: int, sr_Hz: float | None, limit: int | None, *,
+             estimated: str = "", values: int | None = None) -> str | None:
+    """The message refusing a file of ``samples`` x ``columns`` values (or ``values``, where the
+    columns differ in length: a MAT file's variables) over ``limit`` (None: no limit), or None if
+    it is within the limit.  ``sr_Hz`` (None if unknown) turns samples into seconds;
+    ``estimated`` says how the count was found when the header does not give it."""
+    exact = values is None
+    values = samples * columns if exact else values
+    if limit is None or values <= limit:
+        return None
+    per_piece = max(1, limit * samples // values)  # samples a piece may hold
+    pieces = -(-samples // per_piece)
+    what = f"{samples} samples x {columns} columns = {values} values" if exact else (
+        f"{values} values in {columns} columns, the longest {samples} samples")
+    if sr_Hz:
+        size = f"{_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({what})"
+        piece = f"{_seconds(math.floor(per_piece / sr_Hz))}" if per_piece >= sr_Hz else _seconds(per_piece / sr_Hz)
+        piece = f"at most {piece} ({per_piece} samples)"
+    else:
+        size, piece = what, f"at most {per_piece} samples"
+    est = f"about {size}, estimated from {estimated}" if estimated else size
+    why = " (MAX_EMG_VALUES: a whole recording is read and processed in memory)" if limit == MAX_EMG_VALUES else ""
+    return (f"{path}: too long to read at once: {est}, over the limit of {limit} values{why}; split it into "
+            f"{pieces} pieces of {piece} and run each (with [emg] normalise = \"mvc\" the pieces share one scale)")
+
+
+def check_size(path, samples: int, columns: int, sr_Hz: float | None, limit: int | None, *,
+               estimated: str = "", values: int | None = None) -> None:
+    """ParameterError (the :func:`too_long` message) if the file is over ``limit`` values."""
+    msg = too_long(path, samples, columns, sr_Hz, limit, estimated=estimated, values=values)
+    if msg is not None:
+        from .errors import ParameterError
+
+        raise ParameterError(msg)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _lengths
 from .errors import ParameterError
 
 
@@ -62,15 +63,29 @@ def _records(path, declared: int, data_bytes: int, rec_len: int) -> int:
     return declared
 
 
-def read(path: str | Path):
-    """(data (n, c) float64, channel labels, sample rate Hz, physical units) of an EDF/BDF file."""
+def read(path: str | Path, *, max_values: int | None = None):
+    """(data (n, c) float64, channel labels, sample rate Hz, physical units) of an EDF/BDF file.
+
+    A file of more than ``max_values`` values (samples x data channels, from the header's record
+    count; None: no limit) is refused before its data are read (corpora._lengths.check_size)."""
     path = Path(path)
     try:
-        blob = path.read_bytes()
+        size = path.stat().st_size
+        f = open(path, "rb")
     except OSError as exc:
         raise ParameterError(f"{path}: cannot read ({exc.strerror})") from None
-    if len(blob) < 256:
-        raise ParameterError(f"{path}: too short for an EDF/BDF header ({len(blob)} bytes)")
+    with f:
+        try:
+            blob = f.read(256)
+        except OSError as exc:
+            raise ParameterError(f"{path}: cannot read ({exc.strerror})") from None
+        return _read_open(path, f, blob, size, max_values)
+
+
+def _read_open(path, f, blob, size: int, max_values):
+    """read() of the open file ``f`` of ``size`` bytes, whose first 256 bytes are ``blob``."""
+    if size < 256:
+        raise ParameterError(f"{path}: too short for an EDF/BDF header ({size} bytes)")
     bdf = blob[0] == 0xFF
     if not bdf and blob[:8].strip() not in (b"0",):
         raise ParameterError(f"{path}: not an EDF or BDF file (version field {blob[:8]!r})")
@@ -80,12 +95,15 @@ def read(path: str | Path):
     ns = _int(_field(blob[252:256], path, "number of signals"), path, "number of signals")
     if ns < 1 or header_bytes != 256 * (ns + 1):
         raise ParameterError(f"{path}: EDF header is inconsistent ({ns} signals, {header_bytes} header bytes)")
-    if len(blob) < header_bytes:
+    if size < header_bytes:
         raise ParameterError(f"{path}: truncated: EDF header is inconsistent with the file size: {ns} signals take "
-                             f"{header_bytes} header bytes, the file has {len(blob)}")  # fmt: skip
+                             f"{header_bytes} header bytes, the file has {size}")  # fmt: skip
     if rec_dur <= 0:
         raise ParameterError(f"{path}: EDF record duration {rec_dur} s must be > 0")
-    h = blob[256:header_bytes]
+    try:
+        h = f.read(header_bytes - 256)
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read ({exc.strerror})") from None
 
     offs = {"label": 0, "transducer": 16 * ns, "dim": 96 * ns, "pmin": 104 * ns, "pmax": 112 * ns,
             "dmin": 120 * ns, "dmax": 128 * ns, "prefilter": 136 * ns, "nsamp": 216 * ns}  # fmt: skip
@@ -109,9 +127,15 @@ def read(path: str | Path):
     rates = {nsamp[i] / rec_dur for i in keep}
     if len(rates) != 1:
         raise ParameterError(f"{path}: channels have different sample rates {sorted(rates)} Hz; resample them to one rate")
-    n_records = _records(path, n_records, len(blob) - header_bytes, rec_len)
-    raw = np.frombuffer(blob, dtype=np.uint8, count=n_records * rec_len, offset=header_bytes)
-    raw = raw.reshape(n_records, rec_len)
+    n_records = _records(path, n_records, size - header_bytes, rec_len)
+    _lengths.check_size(path, n_records * nsamp[keep[0]], len(keep), max(rates), max_values)
+    try:
+        data = f.read(n_records * rec_len)
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(data) < n_records * rec_len:  # the file shrank while it was read
+        raise ParameterError(f"{path}: truncated: {len(data)} of {n_records * rec_len} data bytes could be read")
+    raw = np.frombuffer(data, dtype=np.uint8).reshape(n_records, rec_len)
     out = []
     start = 0
     for i in range(ns):

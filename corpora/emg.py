@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import os
 from collections.abc import Mapping
 import re
 from dataclasses import dataclass, field
@@ -19,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import edf
+from . import _lengths, edf
+from ._lengths import MAX_EMG_VALUES
 from .errors import ParameterError
 
 MUSCLES = ("CT", "TA", "LCA", "PCA", "IA")
@@ -84,12 +86,22 @@ class EmgRecording:
 # ----------------------------------------------------------------------------------------------
 # reading
 # ----------------------------------------------------------------------------------------------
-def read(path: str | Path, *, sample_rate_Hz: float | None = None) -> EmgRecording:
+def read(path: str | Path, *, sample_rate_Hz: float | None = None,
+         max_values: int | None = MAX_EMG_VALUES) -> EmgRecording:
     """Read an EMG file by its extension (.csv, .tsv/.txt, .wav, .mat, .edf, .bdf).
 
     ``sample_rate_Hz`` is needed for CSV/TSV files without a time column and for .mat files
     without a rate variable; where the file states a rate or a time column, a different
     ``sample_rate_Hz`` is an error.
+
+    A file of more than ``max_values`` values (samples x columns read; default
+    :data:`MAX_EMG_VALUES`, 50 million: a little over 10 minutes of 8 channels at 10 kHz, about
+    1.8 GB of memory to read and process as CSV; None: no limit) is refused up front with one line
+    that gives its size, the limit and the number of pieces to split it into: EDF/BDF from the
+    header's record count, WAV from its header (or size, if streamed), MAT from its variables'
+    dimensions, CSV/TSV from the file size and the length of its first rows (counted exactly
+    near the limit).  The whole recording is held in memory as float64 (see
+    docs/reliability.md, "Long recordings").
     """
     path = Path(path)
     if not path.exists():
@@ -105,7 +117,7 @@ def read(path: str | Path, *, sample_rate_Hz: float | None = None) -> EmgRecordi
         raise ParameterError(f"{path}: the file is empty")
     reader = {"csv": _read_delimited, "tsv": _read_delimited, "wav": _read_wav, "mat": _read_mat,
               "edf": _read_edf, "bdf": _read_edf}[ext]  # fmt: skip
-    return reader(path, sample_rate_Hz)
+    return reader(path, sample_rate_Hz, max_values)
 
 
 def _rate_from_time(t: np.ndarray, path, where: str = "row", first: int = 2) -> float:
@@ -130,7 +142,80 @@ def _rate_from_time(t: np.ndarray, path, where: str = "row", first: int = 2) -> 
     return 1.0 / step
 
 
-def _read_delimited(path: Path, rate):
+#: bytes of a CSV/TSV file's start (the header and its first rows) from which its size is estimated
+_SAMPLE_BYTES = 1 << 20
+_COUNT_CHUNK_BYTES = 1 << 24
+
+
+def _delimiter(first: str, path: Path) -> str:
+    delim = "\t" if ("\t" in first or path.suffix.lower() in (".tsv", ".txt")) else ","
+    if delim == "," and ";" in first and "," not in first:
+        delim = ";"
+    return delim
+
+
+def _check_delimited_size(path: Path, rate, limit) -> None:
+    """Refuse a CSV/TSV file of more than ``limit`` values (rows x columns) before it is read:
+    the rows estimated from the file size and the mean length of the lines in its first MiB,
+    and counted exactly (line ends, in chunks) where the estimate is within a factor of 2 of
+    the limit.  Never refuses a file smaller than 2 ``limit`` bytes (a value takes at least two:
+    a digit and a delimiter or line end); says nothing about a file it cannot make out (the
+    reader then names the problem)."""
+    if limit is None:
+        return
+    try:
+        size = path.stat().st_size
+        if size < 2 * limit:
+            return
+        with open(path, "rb") as f:
+            head = f.read(_SAMPLE_BYTES)
+    except OSError:
+        return  # the reader reports it
+    lines = head.split(b"\n")
+    if len(head) < size:
+        lines = lines[:-1]  # the last is cut by the sample
+    pos, first = 0, None
+    for k, raw in enumerate(lines):
+        line = (raw[3:] if k == 0 and raw.startswith(b"\xef\xbb\xbf") else raw).decode("utf-8", "replace")
+        pos += len(raw) + 1
+        if line.strip() and not line.lstrip().startswith("#"):
+            first, body = line.rstrip("\r"), lines[k + 1:]
+            break
+    if first is None or not body:
+        return
+    delim = _delimiter(first, path)
+    header = [h.strip() for h in next(csv.reader([first], delimiter=delim))]
+    ncol = len(header)
+    rows = int(math.ceil((size - pos) * len(body) / sum(len(b) + 1 for b in body)))
+    estimated = "the file size and its first rows"
+    if limit / 2 < rows * ncol <= 2 * limit:  # near the limit: count the lines
+        rows, estimated, last = 0, "", b"\n"
+        try:
+            with open(path, "rb") as f:
+                f.seek(pos)
+                while chunk := f.read(_COUNT_CHUNK_BYTES):
+                    rows += chunk.count(b"\n")
+                    last = chunk[-1:]
+        except OSError:
+            return  # the reader reports it
+        rows += last != b"\n"  # no final newline
+    sr = rate
+    tcol = [j for j, h in enumerate(header) if h.lower() in TIME_COLUMNS]
+    if sr is None and tcol:
+        t = []
+        for b in body[:1000]:
+            try:
+                t.append(float(b.split(delim.encode())[tcol[0]]))
+            except (ValueError, IndexError):
+                continue
+        dt = np.diff(t)
+        if dt.size and np.median(dt) > 0:
+            sr = 1.0 / float(np.median(dt))
+    _lengths.check_size(path, rows, ncol, sr, limit, estimated=estimated)
+
+
+def _read_delimited(path: Path, rate, max_values=None):
+    _check_delimited_size(path, rate, max_values)
     try:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
@@ -149,9 +234,7 @@ def _read_delimited(path: Path, rate):
     if first is None:
         raise ParameterError(f"{path}: no data rows (only comments or blank lines)")
     body = text[pos:]
-    delim = "\t" if ("\t" in first or path.suffix.lower() in (".tsv", ".txt")) else ","
-    if delim == "," and ";" in first and "," not in first:
-        delim = ";"
+    delim = _delimiter(first, path)
     header = [h.strip() for h in next(csv.reader([first], delimiter=delim))]
 
     def is_number(s):
@@ -242,15 +325,15 @@ def _delimited_recording(path, vals, header, rate):
     return EmgRecording(vals[:, keep], tuple(header[k] for k in keep), sr, t0, str(path))
 
 
-def _read_wav(path: Path, rate):
+def _read_wav(path: Path, rate, max_values=None):
     import soundfile as sf
-
-    from . import _lengths
 
     try:
         declared = _lengths.sound(path)
         source = str(path)
         zero = _lengths.zero_data_size(path)
+        if max_values is not None:
+            _check_sound_size(path, declared, zero, max_values)
         if zero is not None:  # streamed, data size 0: libsndfile reads to the end only for 0xFFFFFFFF
             blob = bytearray(path.read_bytes())
             blob[zero:zero + 4] = b"\xff\xff\xff\xff"
@@ -270,6 +353,30 @@ def _read_wav(path: Path, rate):
     if data.shape[0] == 0:
         raise ParameterError(f"{path}: the WAV file holds no samples")
     return EmgRecording(data, tuple(f"channel {i + 1}" for i in range(data.shape[1])), float(sr), 0.0, str(path))
+
+
+#: bytes a sample of each libsndfile subtype takes at least (the others: 1, the least)
+_SUBTYPE_BYTES = {"PCM_16": 2, "PCM_24": 3, "PCM_32": 4, "FLOAT": 4, "DOUBLE": 8}
+
+
+def _check_sound_size(path, declared, zero, limit) -> None:
+    """Refuse a sound file of more than ``limit`` values (frames x channels) before its samples
+    are read: the frames its header declares, or, for a streamed file (length unknown when its
+    header was written), the most its size can hold."""
+    import soundfile as sf
+
+    try:
+        info = sf.info(str(path))
+    except Exception:  # noqa: BLE001 - not readable: the reader names the problem
+        return
+    frames, how = info.frames, ""
+    if declared is not None and declared.frames:
+        frames = declared.frames
+    elif zero is not None or info.format in ("WAV", "WAVEX", "RF64"):  # streamed: at most what its bytes hold
+        width = _SUBTYPE_BYTES.get(info.subtype, 1)
+        frames = max(frames, os.path.getsize(path) // (width * max(1, info.channels)))
+        how = "the file size (a streamed file declares no length)"
+    _lengths.check_size(path, int(frames), int(info.channels), float(info.samplerate), limit, estimated=how)
 
 
 def _cut_sound(path, declared, present) -> None:
@@ -301,7 +408,7 @@ def _mat_v73(path: Path) -> bool:
     return b"MATLAB 7.3" in head or head[:8] == b"\x89HDF\r\n\x1a\n"
 
 
-def _read_mat(path: Path, rate):
+def _read_mat(path: Path, rate, max_values=None):
     from . import _isolated, _lengths
 
     try:
@@ -312,14 +419,35 @@ def _read_mat(path: Path, rate):
     what = "MATLAB v7.3 (HDF5) file" if v73 else "MATLAB file"
     if cut:
         raise ParameterError(f"{path}: not a readable {what}: it is cut short: {cut}")
-    variables = _isolated.call("_load_mat73" if v73 else "_load_mat5", path, what)
+    variables = _isolated.call("_load_mat73" if v73 else "_load_mat5", path, what, max_values)
     return _from_mat_variables(variables, path, rate)
 
 
-def _load_mat5(path) -> dict:
-    """The variables of a MAT v5 file (runs in a child process: see corpora._isolated)."""
+def _check_mat_size(path, shapes, limit) -> None:
+    """Refuse a MAT file whose numeric variables (``shapes``: their dimensions, from the file's
+    headers) hold more than ``limit`` values, before they are loaded (scalars, e.g. fs, are not
+    counted); samples are the longest dimension."""
+    shapes = [tuple(int(d) for d in s) for s in shapes if math.prod(s) >= 2]
+    if limit is None or not shapes:
+        return
+    values = sum(math.prod(s) for s in shapes)
+    samples = max(max(s) for s in shapes)
+    columns = sum(math.prod(s) // max(s) for s in shapes)  # a matrix (samples, c) counts c
+    _lengths.check_size(path, samples, columns, None, limit, values=values)
+
+
+def _load_mat5(path, max_values=None) -> dict:
+    """The variables of a MAT v5 file (runs in a child process: see corpora._isolated); more
+    than ``max_values`` values are refused from the variables' headers (scipy.io.whosmat)."""
     import scipy.io
 
+    if max_values is not None:
+        numeric = ("double", "single", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64")
+        try:
+            shapes = [s for _n, s, c in scipy.io.whosmat(str(path)) if c in numeric]
+        except Exception:  # noqa: BLE001 - a damaged file: loadmat below names the problem, as it always did
+            shapes = []
+        _check_mat_size(path, shapes, max_values)
     raw = scipy.io.loadmat(str(path), squeeze_me=True, chars_as_strings=True)
     out = {}
     for k, v in raw.items():
@@ -336,12 +464,16 @@ def _load_mat5(path) -> dict:
     return out
 
 
-def _load_mat73(path) -> dict:
-    """The variables of a MAT v7.3 (HDF5) file (runs in a child process: see corpora._isolated)."""
+def _load_mat73(path, max_values=None) -> dict:
+    """The variables of a MAT v7.3 (HDF5) file (runs in a child process: see corpora._isolated);
+    more than ``max_values`` values are refused from the datasets' shapes."""
     import h5py
 
     out = {}
     with h5py.File(path, "r") as f:
+        if max_values is not None:
+            _check_mat_size(path, [v.shape for v in f.values() if isinstance(v, h5py.Dataset) and v.dtype.kind in "fiu"],
+                            max_values)  # fmt: skip
         for k, v in f.items():
             if not isinstance(v, h5py.Dataset):
                 continue
@@ -425,8 +557,8 @@ def _from_mat_variables(var: dict, path, rate):
     return EmgRecording(np.stack(cols, axis=1), tuple(chans), float(sr), t0, str(path))
 
 
-def _read_edf(path: Path, rate):
-    data, labels, sr, units = edf.read(path)
+def _read_edf(path: Path, rate, max_values=None):
+    data, labels, sr, units = edf.read(path, max_values=max_values)
     if rate is not None and abs(rate - sr) > 1e-6 * sr:
         raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but the EDF header says {sr:g} Hz")
     return EmgRecording(data, tuple(labels), float(sr), 0.0, str(path), tuple(units))
