@@ -29,12 +29,18 @@ class InputError(SynthError, ValueError):
 
 
 class SimulationDiverged(SynthError, RuntimeError):
-    """A simulation whose state went non-finite: the message gives the time and the quantity."""
+    """A simulation whose state went non-finite: the message gives the time, the quantity and a
+    hint (what to change to integrate the run more finely), the hint also as ``hint``."""
 
-    def __init__(self, message: str, *, t_s: float = float("nan"), quantity: str = ""):
-        super().__init__(message)
+    def __init__(self, message: str, *, t_s: float = float("nan"), quantity: str = "", hint: str = ""):
+        super().__init__(f"{message}; {hint}" if hint else message)
         self.t_s = t_s
         self.quantity = quantity
+        self.hint = hint
+
+
+#: the hint of a posture model that went non-finite (its RK4 step, posture.dt_s, was too long)
+POSTURE_HINT = "try a shorter posture step (posture.dt_s, default 2.5e-4 s; allowed down to 1e-6 s)"
 
 
 _PACKAGE_INPUT_ERRORS = (
@@ -59,7 +65,8 @@ def translated():
     except _PACKAGE_INPUT_ERRORS as exc:
         raise InputError(str(exc)) from exc
     except _PACKAGE_DIVERGED as exc:
-        raise SimulationDiverged(str(exc), t_s=exc.t_s, quantity=exc.quantity) from exc
+        hint = POSTURE_HINT if isinstance(exc, posture.errors.SimulationDiverged) else ""
+        raise SimulationDiverged(str(exc), t_s=exc.t_s, quantity=exc.quantity, hint=hint) from exc
 
 
 def translating(func):

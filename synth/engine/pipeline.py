@@ -60,6 +60,14 @@ _DIVERGED_QUANTITY = {
     SK.STATUS_FLOW: "glottal flow",
     SK.STATUS_TRACT: "radiated pressure",
 }
+#: what to try when the audio-rate kernel goes non-finite: the folds, the flow and the tubes are
+#: stepped once per sample, so a higher sample rate integrates them more finely
+_DIVERGED_HINT = {
+    SK.STATUS_GLOTTIS: "try a higher sample_rate_Hz (up to 192000) or glottis.mechanics_stages = 4 (RK4 for the "
+                       "fold masses)",
+    SK.STATUS_FLOW: "try a higher sample_rate_Hz (up to 192000) or a lower lung pressure",
+    SK.STATUS_TRACT: "try a higher sample_rate_Hz (up to 192000) or a lower lung pressure",
+}
 BLOCK_S = 1.0
 _PT_ROWS = np.array([r for r, _ in SK.PASS_THROUGH], dtype=np.int64)
 _PT_COLS = np.array([c for _, c in SK.PASS_THROUGH], dtype=np.int64)
@@ -451,7 +459,7 @@ class Engine:
             t_bad = (i0 + bad) / sr
             q = _DIVERGED_QUANTITY[status]
             raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
-                                     t_s=t_bad, quantity=q)  # fmt: skip
+                                     t_s=t_bad, quantity=q, hint=_DIVERGED_HINT[status])  # fmt: skip
         SK.interpolate_drive(i0, n, drive, t0, 1.0 / dtp, float(sr), _PT_ROWS, _PT_COLS, self._out)
         c2 = time.perf_counter()
         sink.write(i0, np.arange(i0, i1) / sr, out)

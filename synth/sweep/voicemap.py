@@ -43,6 +43,14 @@ END_MARGIN_S = 0.05
 MAX_STRETCHES = 4
 
 
+def phonates(n_voiced: int, onset_s: float, offset_s: float, duration_s: float) -> bool:
+    """The map's rule: a run phonated when it has at most MAX_STRETCHES voiced stretches and the
+    last of them (``onset_s`` to ``offset_s``) lasts to within END_MARGIN_S of the run's end and
+    for at least a quarter of the run (an oscillation that dies out is not a voice)."""
+    return (0 < n_voiced <= MAX_STRETCHES and math.isfinite(offset_s) and offset_s >= duration_s - END_MARGIN_S
+            and offset_s - onset_s >= 0.25 * duration_s)  # fmt: skip
+
+
 def _levels(name: str, values) -> list:
     out = []
     for v in values:
@@ -105,10 +113,7 @@ def cells(results_csv: Path, duration_s: float) -> list:
             n = int(r["n_voiced"]) if r.get("n_voiced", "").isdigit() else 0
             k = min(n, MAX_STRETCHES)
             on, off = (num(f"onset_{k}_s"), num(f"offset_{k}_s")) if k else (float("nan"), float("nan"))
-            ok = r.get("status") == "ok"
-            # the last voiced stretch lasts to the end and for at least a quarter of the run
-            phon = ok and n <= MAX_STRETCHES and math.isfinite(off) and off >= duration_s - END_MARGIN_S \
-                and off - on >= 0.25 * duration_s  # fmt: skip
+            phon = r.get("status") == "ok" and phonates(n, on, off, duration_s)
             rows.append({"CT": float(r["factor:hold.CT"]), "TA": float(r["factor:hold.TA"]), "phonated": phon,
                          "f0_Hz": num("f0_pout_Hz") if phon else float("nan"),
                          "f0_contact_Hz": num("f0_Hz") if phon else float("nan"),
