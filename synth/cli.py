@@ -135,6 +135,18 @@ def _cmd_sweep(args) -> int:
 def _cmd_map(args) -> int:
     from .results import posturing
     from .sweep import voicemap
+def _cmd_fit(args) -> int:
+    from .fit import run as fitrun
+
+    res = fitrun.run_fit(args.target, args.output, emg=args.emg, config=args.config, workers=args.workers,
+                         scheduler=args.scheduler, force=args.force, progress=False if args.no_progress else None,
+                         echo=lambda line: print(line, file=sys.stderr))  # fmt: skip
+    fitted = ", ".join(f"{k} = {v['value']:.4g} +- {v['uncertainty']:.2g}" for k, v in res["parameters"].items())
+    print(f"{res['n_evaluations']} evaluations, best objective {res['objective']['total']:.4g}: {fitted}")
+    print(f"wrote {args.output}/fit.json, fit.png, evaluations.csv, best/")
+    return EXIT_OK
+
+
 
     hold = posturing.parse_levels(args.hold, option="--hold")
     settings = voicemap.build(args.pressure, _float_list("ct", args.ct), _float_list("ta", args.ta), hold=hold,
@@ -156,6 +168,20 @@ def _float_list(name: str, text: str) -> list:
 
 def _cmd_bench(args) -> int:
     import json as _json
+
+def _cmd_studio(args) -> int:
+    try:
+        from .studio import server
+    except ImportError as exc:  # pragma: no cover - the libraries are dependencies
+        raise InputError(f"synth studio needs starlette, uvicorn and websockets ({exc})") from None
+
+    host = args.host or "127.0.0.1"
+    if args.host and args.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"synth studio: warning: listening on {args.host}, not only on this machine: anyone who can reach "
+              f"it can use the studio (requests must still name an allowed Host)", file=sys.stderr)  # fmt: skip
+    server.serve(host, args.port, open_browser=not args.no_browser, allow_hosts=tuple(args.allow_host or ()))
+    return EXIT_OK
+
 
     from . import bench
 
@@ -303,6 +329,38 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print JSON")
     b.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
     b.add_argument("--seconds", type=float, default=60.0, help="length of the long run (default 60 s)")
+    ft = sub.add_parser(
+        "fit",
+        help="fit the larynx to a recording (CMA-ES over synth runs, on Dask): EMG gains and delays, lung pressure",
+        description="Fit the run's parameters so that it matches TARGET (a recorded WAV, or a synth run output folder, "
+        "whose absolute level is then fitted too) by compare's measures: with --emg, the EMG's gains, delays, lung "
+        "pressure and held muscles (factors of the sweep's language, FIT.toml's parameters); without, a parametric "
+        "laryngeal score (docs/fitting.md).  Writes OUT/fit.json, OUT/fit.png, OUT/evaluations.csv and OUT/best/ "
+        "(a synth run folder of the best fit); an interrupted fit started again resumes from OUT.partial.",
+    )
+    ft.add_argument("target", metavar="TARGET", help="recorded WAV, or synth run output folder")
+    ft.add_argument("--emg", metavar="EMG_FILE", help="the EMG recorded with TARGET (or \"bundled\")")
+    ft.add_argument("--config", metavar="FIT.toml", help="parameters, bounds, weights (default: synth.fit.config's)")
+    _output_arguments(ft, out_help="output folder (built in OUT.partial, which a fit started again resumes)",
+                      force_help="replace an existing OUT")
+    _dask_arguments(ft)
+    ft.set_defaults(func=_cmd_fit)
+
+    st = sub.add_parser(
+        "studio",
+        help="a live larynx in the browser: sliders for the muscles and the lungs, sound and views (docs/studio.md)",
+        description="Start the studio's local server (Starlette on uvicorn) and open its page: sliders for CT, TA, "
+        "LCA, PCA, IA and the lung pressure, a vowel menu, the sound streamed live, the folds from above, the last "
+        "50 ms of glottal area, flow and contact, the running F0 and SPL; Save and Record write run configurations "
+        "for synth run.  Also POST /api/synthesize (JSON configuration -> audio/wav) and GET /api/health.",
+    )
+    st.add_argument("--port", type=int, default=8765, help="TCP port (default 8765)")
+    st.add_argument("--host", help="address to listen on (default 127.0.0.1, this machine only; warns otherwise)")
+    st.add_argument("--allow-host", action="append", metavar="NAME",
+                    help="another Host name the page may be reached by (with --host; repeatable)")
+    st.add_argument("--no-browser", action="store_true", help="do not open the page in a browser")
+    st.set_defaults(func=_cmd_studio)
+
     b.set_defaults(func=_cmd_bench)
     return parser
 

@@ -1,0 +1,284 @@
+// synth studio: the page. Sliders -> WebSocket -> the server's live larynx -> blocks of audio and
+// state -> an AudioWorklet (sound) and canvases (views). Everything the page measures is kept in
+// window.studio for scripts and tests: the audio received, the latencies, the underruns.
+"use strict";
+
+const MUSCLES = ["CT", "TA", "LCA", "PCA", "IA"];
+const SR = 44100;
+const KEEP_S = 12;  // seconds of received audio kept in window.studio.received
+
+const studio = window.studio = {
+  received: new Float32Array(KEEP_S * SR), receivedTotal: 0,
+  blocks: [],          // the last headers (without traces and views), newest last
+  latencies_ms: [],    // slider event -> first sample computed with it played (see measureLatency)
+  underruns: 0, starvedFrames: 0, queuedSamples: 0, played: 0,
+  errors: [], toml: {}, connected: false, started: false,
+};
+
+let ctx = null, node = null, ws = null, seq = 0;
+const pendingEvents = new Map();  // seq -> performance.now() of the slider event
+const f0hist = [];                // [t_s, f0, spl]
+let lastInfo = null, drawQueued = false, emgToken = null;
+
+function $(id) { return document.getElementById(id); }
+function status(text, isError) {
+  const s = $("status"); s.textContent = text; s.className = isError ? "error" : "";
+  if (isError) studio.errors.push(text);
+}
+
+// --- controls ------------------------------------------------------------------------------
+const sliders = {};
+function addSlider(key, label, min, max, step, value, fmt) {
+  const row = document.createElement("label");
+  row.className = "row";
+  row.innerHTML = `<span class="name">${label}</span><input type="range" min="${min}" max="${max}" step="${step}" value="${value}" id="s_${key}" disabled><span class="val"></span>`;
+  $("sliders").appendChild(row);
+  const input = row.querySelector("input"), val = row.querySelector(".val");
+  const show = () => { val.textContent = fmt(parseFloat(input.value)); };
+  show();
+  input.addEventListener("input", () => { show(); send_set(key, parseFloat(input.value)); });
+  sliders[key] = {input, show};
+}
+MUSCLES.forEach(m => addSlider(m, m, 0, 1, 0.01, 0, v => v.toFixed(2)));
+addSlider("p_lung", "lungs", 0, 2.5, 0.01, 0.8, v => v.toFixed(2) + " kPa");
+
+function send_set(key, value) {
+  if (!ws || ws.readyState !== WebSocket.OPEN) return;
+  seq += 1;
+  pendingEvents.set(seq, performance.now());
+  const msg = {type: "set", seq};
+  if (key === "p_lung") msg.p_lung_Pa = Math.round(value * 1000);
+  else if (key === "vowel") msg.vowel = value;
+  else msg.levels = {[key]: value};
+  ws.send(JSON.stringify(msg));
+}
+
+$("vowel").addEventListener("change", () => send_set("vowel", $("vowel").value));
+$("start").addEventListener("click", start);
+$("save").addEventListener("click", () => ws && ws.send(JSON.stringify({type: "save"})));
+$("record").addEventListener("click", () => {
+  const on = !$("record").classList.contains("on");
+  ws.send(JSON.stringify({type: "record", on}));
+  $("record").classList.toggle("on", on);
+  $("record").textContent = on ? "Stop recording" : "Record";
+});
+$("emgfile").addEventListener("change", () => { $("playemg").disabled = !$("emgfile").files.length || !studio.connected; });
+$("playemg").addEventListener("click", playEmg);
+
+function download(name, text) {
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(new Blob([text], {type: "application/toml"}));
+  a.download = name;
+  document.body.appendChild(a); a.click(); a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+}
+
+// --- sound and stream ------------------------------------------------------------------------
+async function start() {
+  $("start").disabled = true;
+  try {
+    ctx = new AudioContext({sampleRate: SR, latencyHint: "interactive"});
+    await ctx.audioWorklet.addModule("/static/worklet.js");
+    node = new AudioWorkletNode(ctx, "studio-player", {numberOfInputs: 0, outputChannelCount: [1],
+                                                       processorOptions: {prebuffer: 1764}});
+    node.connect(ctx.destination);
+    node.port.onmessage = onWorklet;
+    await ctx.resume();
+  } catch (e) {
+    status("audio could not start: " + e, true);
+    return;
+  }
+  ws = new WebSocket(`ws://${location.host}/ws`);
+  ws.binaryType = "arraybuffer";
+  ws.onopen = () => status("connected; the larynx is being built ...");
+  ws.onclose = (e) => { studio.connected = false; status(`disconnected (${e.code}${e.reason ? ": " + e.reason : ""})`, e.code !== 1000); };
+  ws.onmessage = onMessage;
+}
+
+function onMessage(e) {
+  if (typeof e.data === "string") {
+    const msg = JSON.parse(e.data);
+    if (msg.type === "hello") return onHello(msg);
+    if (msg.type === "error") return status(msg.message, true);
+    if (msg.type === "toml") {
+      studio.toml[msg.what] = msg.text;
+      download(msg.what === "save" ? "studio.toml" : "recording.toml", msg.text);
+      status(msg.what === "save" ? "saved studio.toml (synth run studio.toml -o OUT)" : "recorded recording.toml (synth run recording.toml -o OUT)");
+    }
+    if (msg.type === "recording") status("recording the sliders ...");
+    return;
+  }
+  const buf = e.data, dv = new DataView(buf);
+  const hlen = dv.getUint32(0, true);
+  const info = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, hlen)));
+  const off = 4 + hlen + ((4 - ((4 + hlen) % 4)) % 4);
+  const samples = new Float32Array(buf.slice(off));
+  node.port.postMessage({type: "block", samples, seq: info.seq});
+  keepReceived(new Float32Array(buf, off));
+  const {traces, view, ...head} = info;
+  studio.blocks.push(head);
+  if (studio.blocks.length > 600) studio.blocks.splice(0, studio.blocks.length - 600);
+  if (view) {  // every few blocks: F0, SPL, the traces and the top view
+    f0hist.push([info.t_s, info.f0_Hz, info.spl_dB]);
+    if (f0hist.length > 300) f0hist.shift();
+    lastInfo = info;
+  }
+  if (info.playing_file) MUSCLES.forEach(m => { sliders[m].input.value = info.activation[m]; sliders[m].show(); });
+  if (view && !drawQueued) { drawQueued = true; requestAnimationFrame(draw); }
+}
+
+function keepReceived(x) {
+  const r = studio.received, n = r.length;
+  if (x.length >= n) { r.set(x.subarray(x.length - n)); }
+  else { r.copyWithin(0, x.length); r.set(x, n - x.length); }
+  studio.receivedTotal += x.length;
+}
+
+function onHello(msg) {
+  studio.connected = true;
+  studio.hello = msg;
+  if (msg.sample_rate_Hz !== SR) status(`the server runs at ${msg.sample_rate_Hz} Hz, the page at ${SR} Hz`, true);
+  const sel = $("vowel");
+  sel.innerHTML = msg.vowels.map(v => `<option${v === msg.settings.vowel ? " selected" : ""}>${v}</option>`).join("");
+  MUSCLES.forEach(m => { sliders[m].input.value = msg.settings.levels[m]; sliders[m].show(); });
+  sliders.p_lung.input.value = msg.settings.p_lung_Pa / 1000; sliders.p_lung.show();
+  Object.values(sliders).forEach(s => { s.input.disabled = false; });
+  $("save").disabled = false; $("record").disabled = false;
+  $("playemg").disabled = !$("emgfile").files.length;
+  studio.started = true;
+  status("playing: move a slider");
+}
+
+// The transport latency of a slider event: from the event (performance.now() in the input
+// handler) to the moment the worklet starts the first block computed with it, as the main thread
+// learns it (after the fact: a few ms late at most), plus what the audio output adds after the
+// worklet (AudioContext.baseLatency + outputLatency). The worklet's queue is inside that span.
+function measureLatency(playedSeq) {
+  const now = performance.now();
+  const extra = 1000 * ((ctx.baseLatency || 0) + (ctx.outputLatency || 0));
+  for (const [s, t] of pendingEvents) {
+    if (s <= playedSeq) {
+      studio.latencies_ms.push(now - t + extra);
+      pendingEvents.delete(s);
+    }
+  }
+  if (studio.latencies_ms.length > 5000) studio.latencies_ms.splice(0, 1000);
+}
+
+function onWorklet(e) {
+  const d = e.data;
+  if (d.type === "playing") return measureLatency(d.seq);
+  if (d.type === "played") {
+    studio.played = d.played; studio.queuedSamples = d.queued;
+    studio.underruns = d.underruns; studio.starvedFrames = d.starved;
+    if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({type: "played", samples: d.played}));
+  }
+}
+
+// --- Play an EMG file --------------------------------------------------------------------------
+async function playEmg() {
+  const f = $("emgfile").files[0];
+  if (!f) return;
+  const q = new URLSearchParams({name: f.name});
+  if ($("channels").value.trim()) q.set("channels", $("channels").value.trim());
+  const r = await fetch("/api/emg?" + q, {method: "POST", body: f});
+  const res = await r.json();
+  if (!r.ok) { status(res.error, true); $("emglog").textContent = res.error; return; }
+  $("emglog").textContent = res.log.join("\n");
+  drawEmg(res.trace);
+  emgToken = res.token;
+  ws.send(JSON.stringify({type: "play_emg", token: emgToken}));
+  status(`playing ${res.name} (${res.duration_s.toFixed(2)} s)`);
+}
+
+const COLOURS = {CT: "#1f77b4", TA: "#d62728", LCA: "#2ca02c", PCA: "#9467bd", IA: "#ff7f0e"};
+function drawEmg(tr) {
+  const c = $("emgtrace"), g = c.getContext("2d"), W = c.width, H = c.height;
+  g.clearRect(0, 0, W, H);
+  const t0 = tr.t_s[0], t1 = tr.t_s[tr.t_s.length - 1] || 1;
+  MUSCLES.forEach(m => {
+    g.strokeStyle = COLOURS[m]; g.beginPath();
+    tr[m].forEach((v, i) => { const x = (tr.t_s[i] - t0) / (t1 - t0 || 1) * W, y = H - 4 - v * (H - 14);
+      i ? g.lineTo(x, y) : g.moveTo(x, y); });
+    g.stroke();
+  });
+  g.fillStyle = "#333"; g.font = "10px sans-serif";
+  MUSCLES.forEach((m, i) => { g.fillStyle = COLOURS[m]; g.fillText(m, 4 + 32 * i, 10); });
+}
+
+// --- views -----------------------------------------------------------------------------------
+function draw() {
+  drawQueued = false;
+  const info = lastInfo;
+  if (!info) return;
+  drawTop(info.view);
+  drawTraces(info.traces);
+  drawF0();
+  const f0 = info.f0_Hz, spl = info.spl_dB;
+  $("readout").textContent = `F0 ${f0 ? f0.toFixed(0) + " Hz" : "—"}   SPL ${spl ? spl.toFixed(0) + " dB" : "—"}`;
+  const lat = studio.latencies_ms, last = lat.length ? lat[lat.length - 1] : null;
+  const recent = lat.slice(-20), mx = recent.length ? Math.max(...recent) : null;
+  $("transport").textContent = `latency ${last ? last.toFixed(0) : "—"} ms (max of last 20: ${mx ? mx.toFixed(0) : "—"} ms; `
+    + `queue ${(1000 * studio.queuedSamples / SR).toFixed(0)} ms, output ${(1000 * ((ctx.baseLatency || 0) + (ctx.outputLatency || 0))).toFixed(0)} ms)`
+    + `; underruns ${studio.underruns}` + (info.peak_Pa > studio.hello.full_scale_Pa ? "; LIMITED (louder than full scale)" : "");
+  const v = info.view;
+  $("posture").textContent = `ξ02 ${v.xi02_mm.toFixed(2)} mm   strain ${v.strain >= 0 ? "+" : ""}${v.strain.toFixed(3)}   posterior gap ${v.gap_mm.toFixed(2)} mm`;
+}
+
+function poly(g, pts, map, close) {
+  g.beginPath();
+  pts.forEach((p, i) => { const [x, y] = map(p); i ? g.lineTo(x, y) : g.moveTo(x, y); });
+  if (close) g.closePath();
+}
+
+function drawTop(v) {
+  const c = $("topview"), g = c.getContext("2d"), W = c.width, H = c.height;
+  g.clearRect(0, 0, W, H);
+  const s = Math.min(W / 40, H / 46);  // mm -> px: x in [-20, 20], y in [-20, 26] (anterior up)
+  const map = ([x, y]) => [W / 2 + x * s, H - (y + 20) * s];
+  g.lineWidth = 2.5; g.strokeStyle = "#666"; poly(g, v.thyroid, map, false); g.stroke();
+  g.lineWidth = 1; g.strokeStyle = "#444"; g.fillStyle = "#ddd";
+  v.arytenoids.forEach(a => { poly(g, a, map, true); g.fill(); g.stroke(); });
+  g.fillStyle = "#000"; poly(g, v.glottis, map, true); g.fill();
+  g.fillStyle = "#c0392b";
+  v.vocal_processes.forEach(p => { const [x, y] = map(p); g.beginPath(); g.arc(x, y, 3, 0, 2 * Math.PI); g.fill(); });
+  g.fillStyle = "#555"; g.font = "10px sans-serif";
+  g.fillText("anterior", W / 2 - 18, 12); g.fillText("5 mm", 8, H - 8);
+  g.fillRect(8, H - 20, 5 * s, 2);
+}
+
+function drawTraces(tr) {
+  const c = $("traces"), g = c.getContext("2d"), W = c.width, H = c.height;
+  g.clearRect(0, 0, W, H);
+  const rows = [["glottal area (mm²)", tr.area_mm2, "#000"], ["flow (L/s)", tr.flow_L_s, "#1f77b4"], ["contact area (mm²)", tr.contact_mm2, "#d62728"]];
+  const h = H / 3;
+  rows.forEach(([label, y, col], k) => {
+    const top = k * h + 14, hh = h - 22;
+    let lo = Math.min(0, ...y), hi = Math.max(...y);
+    if (hi - lo < 1e-9) hi = lo + 1;
+    g.strokeStyle = col; g.lineWidth = 1.2; g.beginPath();
+    y.forEach((v, i) => { const px = i / (y.length - 1) * W, py = top + hh - (v - lo) / (hi - lo) * hh;
+      i ? g.lineTo(px, py) : g.moveTo(px, py); });
+    g.stroke();
+    g.fillStyle = "#333"; g.font = "10px sans-serif";
+    g.fillText(`${label}  max ${hi.toPrecision(3)}`, 4, top - 3);
+  });
+  g.fillText("-50 ms", 2, H - 2); g.fillText("now", W - 22, H - 2);
+}
+
+function drawF0() {
+  const c = $("f0plot"), g = c.getContext("2d"), W = c.width, H = c.height;
+  g.clearRect(0, 0, W, H);
+  if (f0hist.length < 2) return;
+  const t1 = f0hist[f0hist.length - 1][0], t0 = t1 - 6;
+  const x = t => (t - t0) / 6 * W;
+  const yF = f => H / 2 - 8 - (Math.log2(f / 50) / Math.log2(1000 / 50)) * (H / 2 - 24);
+  const yS = s => H - 8 - (s - 30) / 70 * (H / 2 - 24);
+  g.fillStyle = "#1f77b4";
+  f0hist.forEach(([t, f]) => { if (f && t >= t0) g.fillRect(x(t) - 1, yF(f) - 1, 2, 2); });
+  g.fillStyle = "#d62728";
+  f0hist.forEach(([t, , s]) => { if (s && t >= t0) g.fillRect(x(t) - 1, yS(s) - 1, 2, 2); });
+  g.fillStyle = "#333"; g.font = "10px sans-serif";
+  g.fillText("F0 (50-1000 Hz, log)", 4, 12); g.fillText("SPL at 30 cm (30-100 dB)", 4, H / 2 + 12);
+  g.fillText("last 6 s", W - 40, H - 2);
+}

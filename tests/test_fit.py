@@ -1,0 +1,165 @@
+"""Issue 16: ``synth fit``, the plumbing (the acceptance fits are benchmarks/bench_fit.py).
+
+Cost: one reduced fit (0.6 s of the bundled case, one parameter, 8 evaluations, 1 worker) and its
+resumption (4 evaluations), plus three in-process evaluations: 31 s on the 2-core machine
+(-n 0, load average 1.6; 5 minutes when that machine was loaded to 11).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+import corpora
+import figures
+from synth import cli
+from synth.fit import config as fitcfg
+from synth.fit import objective as obj
+from synth.fit import run as fitrun
+from synth.measures import compare
+from synth.scenario import config as cfgmod
+from synth.scenario.core import Scenario
+
+DURATION_S = 0.6
+
+
+def _base_raw():
+    raw = cfgmod.read_toml(corpora.HIHIHI_CONFIG)
+    raw["duration_s"] = DURATION_S
+    return raw
+
+
+def _toml_table(raw: dict) -> str:
+    lines = [f"duration_s = {raw['duration_s']!r}", f'vowel = "{raw["vowel"]}"', f"seed = {raw['seed']}"]
+    for sec in ("lungs", "glottis", "emg"):
+        lines.append(f"[{sec}]")
+        for k, v in raw[sec].items():
+            if isinstance(v, dict):
+                v = "{ " + ", ".join(f"{a} = {b!r}" for a, b in v.items()) + " }"
+            elif isinstance(v, str):
+                v = f'"{v}"'
+            lines.append(f"{k} = {v}")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    """A target (lungs.scale 0.9 of the bundled case's first 0.6 s), the base configuration and FIT.toml."""
+    d = tmp_path_factory.mktemp("fit")
+    raw = _base_raw()
+    (d / "base.toml").write_text(_toml_table(raw), encoding="utf-8")
+    target = Scenario.from_files(emg=corpora.HIHIHI_EMG, config=d / "base.toml").with_factors({"lungs.scale": 0.9})
+    target.write(d / "TARGET", progress=False)
+    (d / "FIT.toml").write_text('config = "base.toml"\nparameters = ["lungs.scale"]\nseed = 3\nmax_evaluations = 8\n'
+                                "population = 4\nsigma0 = 0.3\n", encoding="utf-8")  # fmt: skip
+    return d
+
+
+def test_bad_fit_toml_exits_2_with_one_line(tmp_path, capsys):
+    cfg = tmp_path / "FIT.toml"
+    cfg.write_text('parameters = ["lungs.scale", "gain.XYZ"]\n')
+    wav = tmp_path / "x.wav"
+    sf.write(wav, np.zeros(1000), 16000)
+    assert cli.main(["fit", str(wav), "--config", str(cfg), "-o", str(tmp_path / "OUT")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "gain.XYZ" in err and "unknown muscle" in err
+    cfg.write_text('parameters = ["lungs.volume"]\n')
+    assert cli.main(["fit", str(wav), "--config", str(cfg), "-o", str(tmp_path / "OUT")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "lungs.volume" in err and "unknown factor" in err
+    cfg.write_text("max_evaluations = 1\n")
+    assert cli.main(["fit", str(wav), "--config", str(cfg), "-o", str(tmp_path / "OUT")]) == 2
+    assert "max_evaluations" in capsys.readouterr().err
+    assert not (tmp_path / "OUT").exists() and not (tmp_path / "OUT.partial").exists()
+
+
+def test_a_recording_without_voicing_exits_2_with_one_line(tmp_path, capsys):
+    wav = tmp_path / "noise.wav"
+    sf.write(wav, 0.01 * np.random.default_rng(1).standard_normal(16000), 16000)
+    assert cli.main(["fit", str(wav), "-o", str(tmp_path / "OUT")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no voicing" in err and "noise.wav" in err
+    assert not (tmp_path / "OUT").exists() and not (tmp_path / "OUT.partial").exists()
+
+
+def test_a_missing_voiced_stretch_costs_and_never_crashes():
+    sr = 16000.0
+    t = np.arange(int(0.5 * sr)) / sr
+    voiced = np.sin(2 * np.pi * 150 * t) * (t > 0.1) * (t < 0.4)
+    rec = compare.analyse(voiced + 1e-4 * np.sin(2 * np.pi * 3000 * t), sr, "recorded")
+    silent = compare.analyse(1e-4 * np.random.default_rng(2).standard_normal(t.size), sr, "simulated")
+    assert rec.voiced_intervals_s and not silent.voiced_intervals_s
+    w = dict(fitcfg.WEIGHTS)
+    for absolute in (False, True):
+        bad = obj.terms(obj.measures(silent, rec), silent, rec, absolute=absolute)
+        good = obj.terms(obj.measures(rec, rec), rec, rec, absolute=absolute)
+        assert all(np.isfinite(bad[k]) and 0 <= bad[k] <= obj.TERM_CAP for k in obj.TERMS)
+        assert bad["missed_intervals"] == 1 and bad["timing"] == obj.MISSED_S / obj.SCALES["timing"]
+        assert obj.total(good, w) < 1e-9 < obj.total(bad, w) < obj.failed(w)
+
+
+def test_the_objective_is_least_at_the_target_s_own_parameters(case):
+    fit = fitcfg.load(case / "FIT.toml")
+    x, sr, name, absolute = obj.load_target(case / "TARGET")
+    assert absolute  # a run folder carries its level
+    rec = compare.analyse(x, sr, name)
+    problem, params, _ = fitrun._emg_problem(fit, str(corpora.HIHIHI_EMG), rec, absolute)
+    assert [p["name"] for p in params] == ["lungs.scale"] and params[0]["start"] == 1.0
+    f = {s: fitrun.evaluate(problem, rec, {"lungs.scale": s}) for s in (0.9, 0.95, 1.0)}
+    assert all(r["status"] == "ok" for r in f.values())
+    assert f[0.9]["objective"] < 1e-3 < f[0.95]["objective"] < f[1.0]["objective"]
+    assert f[1.0]["level"] > f[0.95]["level"] > f[0.9]["level"]  # the absolute level carries lungs.scale
+
+
+def _rows(path):
+    with open(path, newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_reduced_fit_writes_everything_and_resumes_to_the_same_result(case, tmp_path, capsys, monkeypatch):
+    saved = figures.capture(monkeypatch)
+    out = tmp_path / "OUT"
+    args = ["fit", str(case / "TARGET"), "--emg", str(corpora.HIHIHI_EMG), "--config", str(case / "FIT.toml"),
+            "-o", str(out), "--workers", "1", "--no-progress"]  # fmt: skip
+    assert cli.main(args) == 0, capsys.readouterr().err
+    assert {"fit.json", "fit.png", "evaluations.csv", "best"} <= {p.name for p in out.iterdir()}
+    assert not (tmp_path / "OUT.partial").exists()
+    # every panel drawn (the voiced stretch covers a third of the 0.6 s axis)
+    figures.assert_shows_its_data(out / "fit.png", saved["fit.png"], min_cover=0.2)
+    res = json.loads((out / "fit.json").read_text())
+    p = res["parameters"]["lungs.scale"]
+    assert p["bounds"] == [0.5, 1.5] and p["start"] == 1.0 and p["uncertainty"] > 0
+    assert set(res["objective"]["terms"]) == set(obj.TERMS) and res["n_evaluations"] == 8 and res["seed"] == 3
+    assert res["wall_time_s"] > 0 and res["timing"]["evaluations_this_run"] == 8
+    rows = _rows(out / "evaluations.csv")
+    assert [int(r["eval"]) for r in rows] == list(range(8)) and all(r["status"] == "ok" for r in rows)
+    best = min(rows, key=lambda r: float(r["objective"]))
+    assert float(best["lungs.scale"]) == p["value"]
+    # the best run's folder replays to the same sound, and measures as logged
+    replayed = Scenario.replay(out / "best").synthesize(signals=("t_s", "p_out_Pa"))
+    with np.load(out / "best" / "signals.npz") as d:
+        np.testing.assert_allclose(replayed["p_out_Pa"], d["p_out_Pa"], rtol=0, atol=1e-6 * np.abs(d["p_out_Pa"]).max())
+    assert res["objective"]["total"] == pytest.approx(float(best["objective"]), rel=1e-6, abs=1e-9)
+    # nearer the truth (0.9) than the start (1.0)
+    assert abs(p["value"] - 0.9) < abs(1.0 - 0.9)
+    # a killed fit: the partial folder with half its log (and half a line) resumes to the same result
+    out2 = tmp_path / "OUT2"
+    partial = tmp_path / "OUT2.partial"
+    partial.mkdir()
+    shutil.copy(out / "fit_state.json", partial / "fit_state.json")
+    lines = (out / "evaluations.csv").read_text(encoding="utf-8").splitlines(keepends=True)
+    (partial / "evaluations.csv").write_text("".join(lines[:5]) + lines[5][:20], encoding="utf-8")
+    args2 = [a if a != str(out) else str(out2) for a in args]
+    assert cli.main(args2) == 0, capsys.readouterr().err
+    res2 = json.loads((out2 / "fit.json").read_text())
+    assert res2["timing"]["evaluations_this_run"] == 4
+    assert (out2 / "evaluations.csv").read_bytes() == (out / "evaluations.csv").read_bytes()
+    assert res2["parameters"] == res["parameters"] and res2["objective"] == res["objective"]
+    # OUT is not overwritten without --force
+    assert cli.main(args2) == 2
+    assert "--force" in capsys.readouterr().err

@@ -1,0 +1,426 @@
+"""synth studio (issue 17): the live synthesizer, the server's API and security, and the page in a
+real browser (Debian's chromium driven by Playwright; tests/setup_browser.sh installs it).
+
+The server runs as ``synth studio --no-browser`` in a child process on a free loopback port, as a
+user starts it.  Without chromium (or Playwright) the browser tests skip, except under CI=true,
+where they fail: a missing browser is never a silent skip there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from synth import cli
+from synth.studio import live
+
+ROOT = Path(__file__).resolve().parents[1]
+MODAL_I = ROOT / "examples" / "modal_i.toml"
+HIHIHI_EMG = ROOT / "corpora" / "hihihi" / "hihihi_emg_reconstructed.csv"
+
+
+# --- the server ------------------------------------------------------------------------------------
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server():
+    port = _free_port()
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "synth", "studio", "--no-browser", "--port", str(port)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env, text=True)  # fmt: skip
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            with urllib.request.urlopen(base + "/api/health", timeout=2) as r:
+                if r.status == 200:
+                    break
+        except OSError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"synth studio did not start: {proc.stdout.read()}")
+        time.sleep(0.2)
+    yield {"base": base, "port": port, "proc": proc}
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
+def request(base, path, body=None, headers=None, method=None):
+    """(status, content type, body bytes) of one request; errors are answers too."""
+    req = urllib.request.Request(base + path, data=body, headers=headers or {}, method=method)
+    try:
+        with urllib.request.urlopen(req, timeout=120) as r:
+            return r.status, r.headers.get("content-type"), r.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.headers.get("content-type"), e.read()
+
+
+def cli_line(capsys, *argv) -> str:
+    """The one line ``synth ARGV`` prints on stderr for bad input (exit status 2)."""
+    capsys.readouterr()
+    assert cli.main(list(argv)) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def cli_message(capsys, tmp_path, text: str, name="bad.toml") -> str:
+    """What ``synth run`` prints for a configuration file holding ``text``, less the prefix
+    ``synth: error: FILE: `` (the API has no file to name)."""
+    path = tmp_path / name
+    path.write_text(text)
+    line = cli_line(capsys, "run", str(path), "-o", str(tmp_path / "out"))
+    prefix = f"synth: error: {path}: "
+    assert line.startswith(prefix), line
+    return line[len(prefix):]
+
+
+# --- the live synthesizer ----------------------------------------------------------------------------
+def test_the_live_synthesizer_carries_its_state_and_follows_its_inputs():
+    """Blocks follow each other without a reset (the posture state and the kernel state carry
+    over), CT raises F0, PCA at 1 parts the folds, and a bad input gets the configuration's message
+    and changes nothing."""
+    s = live.LiveSynth()
+    infos = [s.step()["info"] for _ in range(40)]  # 0.8 s
+    assert [i["t_s"] for i in infos] == pytest.approx(np.arange(40) * live.BLOCK_S)
+    f0_low = [i["f0_Hz"] for i in infos[-10:] if "f0_Hz" in i]
+    s.set_levels({"CT": 0.3})
+    infos = [s.step()["info"] for _ in range(40)]
+    f0_high = [i["f0_Hz"] for i in infos[-10:] if "f0_Hz" in i]
+    assert all(f0_low) and all(f0_high) and min(f0_high) > 1.05 * max(f0_low)
+    with pytest.raises(live.InputError, match=r"activation.CT = 2 is outside the allowed range \[0, 1\]"):
+        s.set_levels({"CT": 2})
+    assert s.levels["CT"] == 0.3
+    s.set_levels({"PCA": 1.0})
+    infos = [s.step()["info"] for _ in range(30)]
+    assert max(i["block_contact_max_mm2"] for i in infos[-10:]) == 0.0
+    v = s.view()
+    assert v["xi02_mm"] > 3.0 and len(v["arytenoids"]) == 2 and len(v["glottis"]) == 5
+    before = s.engine.posture_state.copy()
+    s.set_vowel("aa")  # a new tube, the same posture
+    assert s.model.config["vowel"] == "aa" and np.array_equal(s.engine.posture_state, before)
+    assert s.step()["info"]["n"] == int(live.BLOCK_S * 44100)
+
+
+def test_the_recorder_writes_the_slider_steps_as_breakpoints():
+    settings = {"vowel": "i", "p_lung_Pa": 800.0, "levels": dict(live.MODAL)}
+    rec = live.Recorder(settings, t0_s=1.0)
+    rec.block(1.0, settings["levels"], 800.0, 0.02)
+    rec.block(1.02, {**settings["levels"], "CT": 0.4}, 900.0, 0.02)
+    cfg = tomllib.loads(rec.toml())
+    assert cfg["activation"]["CT"] == [[0.0, 0.1], [pytest.approx(0.02 - 2.5e-4), 0.1], [pytest.approx(0.02), 0.4]]
+    assert cfg["activation"]["TA"] == 0.25 and cfg["duration_s"] == pytest.approx(0.04)
+    assert cfg["lungs"]["pressure_Pa"][-1] == [pytest.approx(0.02), 900.0]
+
+
+# --- the API -----------------------------------------------------------------------------------------
+def test_health(server):
+    status, ctype, body = request(server["base"], "/api/health")
+    assert status == 200 and json.loads(body)["status"] == "ok"
+
+
+def test_synthesize_returns_the_audio_of_synth_run(server, tmp_path):
+    """POST /api/synthesize with examples/modal_i.toml's keys: the bytes of synth run's audio.wav."""
+    raw = tomllib.loads(MODAL_I.read_text())
+    status, ctype, wav = request(server["base"], "/api/synthesize", json.dumps(raw).encode(),
+                                 {"Content-Type": "application/json"})  # fmt: skip
+    assert status == 200 and ctype == "audio/wav"
+    assert cli.main(["run", str(MODAL_I), "-o", str(tmp_path / "run"), "--no-progress"]) == 0
+    assert wav == (tmp_path / "run" / "audio.wav").read_bytes()
+
+
+@pytest.mark.parametrize("case, toml_text, body", [
+    ("unknown key", "bogus = 1\n", {"bogus": 1}),
+    ("out of range", "[activation]\nCT = 2.0\n", {"activation": {"CT": 2.0}}),
+    ("wrong type", 'duration_s = "long"\n', {"duration_s": "long"}),
+])  # fmt: skip
+def test_a_bad_configuration_gets_400_and_the_cli_message(server, tmp_path, capsys, case, toml_text, body):
+    status, _, answer = request(server["base"], "/api/synthesize", json.dumps(body).encode())
+    assert status == 400
+    assert json.loads(answer)["error"] == cli_message(capsys, tmp_path, toml_text)
+
+
+def test_bad_json_and_a_body_over_the_limit(server):
+    from synth.studio.server import MAX_JSON_BYTES
+
+    status, _, answer = request(server["base"], "/api/synthesize", b'{"duration_s": 0.5,')
+    assert status == 400 and json.loads(answer)["error"].startswith("request body: not valid JSON (")
+    big = json.dumps({"duration_s": 0.5, "pad": "x" * (MAX_JSON_BYTES + 10)}).encode()
+    status, _, answer = request(server["base"], "/api/synthesize", big)
+    assert status == 413 and "over the limit" in json.loads(answer)["error"]
+    status, _, _ = request(server["base"], "/api/health")  # and the server goes on serving
+    assert status == 200
+
+
+def test_no_file_of_the_server_is_read_through_the_api(server, tmp_path):
+    csv = tmp_path / "area.csv"
+    csv.write_text("# x\nsection,x_start_cm,length_cm,area_cm2\n1,0,1,1\n")
+    for raw in ({"vowel": str(csv)}, {"tract": {"subglottal": str(csv)}}, {"vowel": [[0.0, "i"], [0.1, str(csv)]]}):
+        status, _, answer = request(server["base"], "/api/synthesize", json.dumps(raw).encode())
+        assert status == 400 and "preset names, not files" in json.loads(answer)["error"]
+    for path in ("/static/../pyproject.toml", "/static/live.py", "/static/%2e%2e%2fserver.py"):
+        status, _, _ = request(server["base"], path)
+        assert status == 404
+
+
+def test_host_and_origin_are_checked_on_http_and_websocket(server):
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    base, port = server["base"], server["port"]
+    assert request(base, "/api/health", headers={"Host": f"evil.example:{port}"})[0] == 403
+    assert request(base, "/api/health", headers={"Origin": "http://evil.example"})[0] == 403
+    assert request(base, "/api/health", headers={"Origin": f"http://localhost:{port}"})[0] == 200
+    assert request(base, "/", headers={"Host": f"attacker.example:{port}"})[0] == 403
+    with pytest.raises(InvalidStatus) as e:
+        connect(f"ws://127.0.0.1:{port}/ws", origin="http://evil.example", open_timeout=10).close()
+    assert e.value.response.status_code == 403
+    with pytest.raises(InvalidStatus):
+        connect(f"ws://127.0.0.1:{port}/ws", additional_headers={"Host": "evil.example"}, open_timeout=10).close()
+
+
+def _hello(ws):
+    msg = json.loads(ws.recv(timeout=60))
+    assert msg["type"] == "hello", msg
+    return msg
+
+
+def _blocks(ws, n, messages=None):
+    """n blocks' headers, acknowledging each as played (as the page's worklet does); the JSON
+    messages met on the way go to ``messages``."""
+    import struct
+
+    out, played = [], 0
+    while len(out) < n:
+        m = ws.recv(timeout=30)
+        if isinstance(m, str):
+            if messages is not None:
+                messages.append(json.loads(m))
+            continue
+        hl = struct.unpack("<I", m[:4])[0]
+        info = json.loads(m[4:4 + hl])
+        played += info["n"]
+        ws.send(json.dumps({"type": "played", "samples": played}))
+        out.append(info)
+    return out
+
+
+def test_clients_have_their_own_larynx_and_the_server_serves_the_others(server):
+    """Two WebSocket clients: PCA at 1 on one parts its folds only; a bad input gets the
+    configuration's message; the HTTP API answers meanwhile."""
+    from websockets.sync.client import connect
+
+    port = server["port"]
+    url = f"ws://127.0.0.1:{port}/ws"
+    with connect(url, origin=f"http://127.0.0.1:{port}", open_timeout=30) as a, \
+            connect(url, origin=f"http://127.0.0.1:{port}", open_timeout=30) as b:  # fmt: skip
+        _hello(a), _hello(b)
+        a.send(json.dumps({"type": "set", "seq": 1, "levels": {"PCA": 1.0}}))
+        a.send(json.dumps({"type": "set", "seq": 2, "levels": {"CT": 7}}))
+        assert request(server["base"], "/api/health")[0] == 200
+        msgs = []
+        ba, bb = _blocks(a, 40, msgs), _blocks(b, 40)
+        assert max(i["block_contact_max_mm2"] for i in ba[-10:]) == 0.0 and ba[-1]["activation"]["PCA"] == 1.0
+        assert min(i["block_contact_max_mm2"] for i in bb[-10:]) > 0.0 and bb[-1]["activation"]["PCA"] == 0.0
+        assert ba[-1]["activation"]["CT"] == live.MODAL["CT"]  # the bad input changed nothing
+        errors = [m["message"] for m in msgs if m["type"] == "error"]
+        a.send(json.dumps({"type": "save"}))
+        while True:
+            m = a.recv(timeout=30)
+            if isinstance(m, str):
+                msg = json.loads(m)
+                if msg["type"] == "error":
+                    errors.append(msg["message"])
+                if msg["type"] == "toml":
+                    break
+        assert errors == ["activation.CT = 7 is outside the allowed range [0, 1]"]
+        assert tomllib.loads(msg["text"])["activation"]["PCA"] == 1.0
+
+
+def test_an_emg_upload_goes_through_the_cli_readers_and_is_removed(server, tmp_path, capsys):
+    before = set(Path(tempfile.gettempdir()).glob("synth-studio-emg-*"))
+    data = HIHIHI_EMG.read_bytes()
+    status, _, answer = request(server["base"], "/api/emg?name=my_emg.csv", data)
+    res = json.loads(answer)
+    assert status == 200 and res["duration_s"] > 2.0 and set(res["trace"]) >= {"t_s", "CT", "PCA"}
+    bad = tmp_path / "broken.csv"
+    bad.write_text("time,CT\n0,0.1\n0.001,abc\n")
+    status, _, answer = request(server["base"], "/api/emg?name=broken.csv", bad.read_bytes())
+    line = cli_line(capsys, "run", str(bad), "-o", str(tmp_path / "o")).replace(str(bad), "broken.csv")
+    assert status == 400
+    assert "synth: error: " + json.loads(answer)["error"] == line
+    assert set(Path(tempfile.gettempdir()).glob("synth-studio-emg-*")) == before
+
+
+# --- the page in a real browser ------------------------------------------------------------------------
+def _chromium() -> str | None:
+    return os.environ.get("SYNTH_CHROMIUM") or shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def page(server):
+    exe = _chromium()
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        sync_playwright = None
+    if exe is None or sync_playwright is None:
+        why = "no chromium (tests/setup_browser.sh installs it)" if exe is None else "Playwright is not installed"
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"the browser tests need a browser under CI: {why}")
+        pytest.skip(why)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=exe, args=["--autoplay-policy=no-user-gesture-required",
+                                                               "--no-sandbox", "--mute-audio"])  # fmt: skip
+        pg = browser.new_page(accept_downloads=True, viewport={"width": 1400, "height": 820})
+        problems = []
+        pg.on("console", lambda m: problems.append(f"console {m.type}: {m.text}") if m.type in ("error", "warning") else None)
+        pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+        pg.goto(server["base"] + "/")
+        pg.click("#start")
+        pg.wait_for_function("window.studio.started && window.studio.receivedTotal > 44100 * 0.5", timeout=60000)
+        pg.problems = problems
+        yield pg
+        browser.close()
+
+
+def _set(pg, key, value):
+    """Move a slider as a user does: its value, then its input event."""
+    pg.evaluate("([k, v]) => { const s = document.getElementById('s_' + k); s.value = v;"
+                " s.dispatchEvent(new Event('input')); }", [key, value])
+
+
+def _received(pg, seconds):
+    return np.array(pg.evaluate(f"Array.from(studio.received.slice(-{int(seconds * 44100)}))"))
+
+
+def _praat_f0(x):
+    import parselmouth
+
+    pitch = parselmouth.Sound(x, 44100).to_pitch(pitch_floor=75, pitch_ceiling=800)
+    f = pitch.selected_array["frequency"]
+    f = f[f > 0]
+    return float(np.median(f)) if f.size > 0.5 * pitch.n_frames else None
+
+
+def _wait_blocks(pg, seconds):
+    """Wait until the page has received ``seconds`` more of audio."""
+    n = pg.evaluate("studio.receivedTotal") + int(seconds * 44100)
+    pg.wait_for_function(f"studio.receivedTotal >= {n}", timeout=int(30000 + seconds * 5000))
+
+
+def test_the_page_loads_without_console_errors(page):
+    assert page.problems == []
+    assert page.inner_text("#status").startswith("playing")
+    for c in ("topview", "traces", "f0plot"):
+        assert page.evaluate(f"document.getElementById('{c}').getContext('2d').getImageData(0,0,300,300).data.some(v => v)")
+
+
+def test_moving_ct_raises_the_f0_of_the_audio_the_page_receives(page):
+    """Measured by Praat on the samples the page received; the latency of the move is measured
+    and shown (its size is the benchmark's business: benchmarks/bench_studio.py)."""
+    _set(page, "CT", 0.1)
+    _wait_blocks(page, 1.0)
+    f0_low = _praat_f0(_received(page, 0.4))
+    n_lat = page.evaluate("studio.latencies_ms.length")
+    _set(page, "CT", 0.35)
+    _wait_blocks(page, 1.0)  # a CT step reaches 90 % of its F0 change in about 300 ms
+    f0_high = _praat_f0(_received(page, 0.4))
+    assert f0_low is not None and f0_high is not None
+    assert f0_high > 1.1 * f0_low, (f0_low, f0_high)
+    assert page.evaluate("studio.latencies_ms.length") > n_lat
+    assert "latency" in page.inner_text("#transport") and "underruns" in page.inner_text("#transport")
+    _set(page, "CT", 0.1)
+
+
+def test_pca_at_one_stops_the_voicing(page):
+    _set(page, "PCA", 1.0)
+    _wait_blocks(page, 0.8)
+    blocks = page.evaluate("studio.blocks.slice(-15)")
+    assert all(b["activation"]["PCA"] == 1.0 for b in blocks)
+    assert max(b["block_contact_max_mm2"] for b in blocks) == 0.0
+    _set(page, "PCA", 0.0)
+    _wait_blocks(page, 0.8)
+    assert max(b["block_contact_max_mm2"] for b in page.evaluate("studio.blocks.slice(-10)")) > 0.0
+
+
+def test_save_gives_a_toml_that_synth_run_accepts(page, tmp_path):
+    _set(page, "TA", 0.3)
+    _wait_blocks(page, 0.1)
+    with page.expect_download() as dl:
+        page.click("#save")
+    path = tmp_path / "studio.toml"
+    dl.value.save_as(path)
+    cfg = tomllib.loads(path.read_text())
+    assert cfg["activation"]["TA"] == 0.3 and cfg["activation"]["CT"] == 0.1
+    assert cli.main(["run", str(path), "-o", str(tmp_path / "out"), "--no-progress"]) == 0
+
+
+def test_record_gives_breakpoints_that_synth_run_replays(page, tmp_path):
+    page.click("#record")
+    _wait_blocks(page, 0.2)
+    _set(page, "LCA", 0.7)
+    _wait_blocks(page, 0.3)
+    with page.expect_download() as dl:
+        page.click("#record")
+    path = tmp_path / "recording.toml"
+    dl.value.save_as(path)
+    cfg = tomllib.loads(path.read_text())
+    lca = cfg["activation"]["LCA"]
+    assert isinstance(lca, list) and lca[0][1] == 0.5 and lca[-1][1] == 0.7 and 0.15 < lca[-1][0] < cfg["duration_s"]
+    assert cli.main(["run", str(path), "-o", str(tmp_path / "out"), "--no-progress"]) == 0
+    with np.load(tmp_path / "out" / "signals.npz") as z:
+        t, a = z["t_s"], z["activation_LCA"]
+    assert a[t < lca[-1][0] - 0.01].max() == pytest.approx(0.5) and a[-1] == pytest.approx(0.7)
+
+
+def test_an_emg_file_plays_and_moves_the_sliders(page):
+    page.set_input_files("#emgfile", str(HIHIHI_EMG))
+    page.click("#playemg")
+    page.wait_for_function("studio.blocks.length && studio.blocks[studio.blocks.length - 1].playing_file", timeout=30000)
+    _wait_blocks(page, 0.5)
+    assert page.inner_text("#status").startswith("playing hihihi_emg_reconstructed.csv")
+    assert page.inner_text("#emglog").strip() != ""
+    assert page.problems == []
+
+
+# --- the command ----------------------------------------------------------------------------------------
+def test_a_bad_port_is_one_line_and_status_2(capsys, server):
+    assert cli_line(capsys, "studio", "--no-browser", "--port", "70000") == \
+        "synth: error: --port 70000: expected a TCP port, 1..65535"  # fmt: skip
+    line = cli_line(capsys, "studio", "--no-browser", "--port", str(server["port"]))  # in use by the fixture's
+    assert line.startswith(f"synth: error: --host 127.0.0.1 --port {server['port']}: cannot listen there (")
+
+
+def test_another_host_than_loopback_is_warned_about():
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "synth", "studio", "--no-browser", "--host", "127.0.0.2",
+                             "--port", str(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        warning = proc.stderr.readline()
+        assert warning.startswith("synth studio: warning: listening on 127.0.0.2, not only on this machine")
+        assert proc.stdout.readline().startswith(f"synth studio on http://127.0.0.2:{port}/")
+    finally:
+        proc.terminate()
+        proc.wait(10)
