@@ -274,3 +274,23 @@ def test_processing_settings_given_as_none_take_their_defaults():
     a = corpora.activations(rec, hold=None, mvc=None, delay_s=None, gain=None)
     b = corpora.activations(rec)
     assert np.array_equal(a.activation["TA"], b.activation["TA"]) and a.held == {"IA": 0.35}
+
+
+def test_the_lung_ramp_factor_tilts_the_schedule_about_its_middle():
+    """lungs.tilt_Pa_per_s (synth fit's ramp): the slope changes by the tilt, the mean does not,
+    a constant becomes a ramp over the run, and a tilt below 0 Pa is refused, not clipped."""
+    from synth.scenario.core import apply_factors, tilt_pressure
+
+    p = [[0.0, 1000.0], [2.4, 1500.0]]
+    q = tilt_pressure(p, 100.0)
+    assert q == [[0.0, 880.0], [2.4, 1620.0]]
+    assert (q[1][1] - q[0][1]) / 2.4 == pytest.approx((1500 - 1000) / 2.4 + 100.0)
+    assert tilt_pressure(800.0, 50.0, 2.0) == [[0.0, 750.0], [2.0, 850.0]]
+    with pytest.raises(InputError, match="needs duration_s"):
+        tilt_pressure(800.0, 50.0, None)
+    raw = apply_factors({"lungs": {"pressure_Pa": p}}, {"lungs.scale": 0.9, "lungs.tilt_Pa_per_s": -50.0,
+                                                        "lungs.onset_s": 0.02}, emg=False)  # fmt: skip
+    assert raw["lungs"] == {"pressure_Pa": [[0.0, 960.0], [2.4, 1290.0]], "onset_s": 0.02}
+    sc = synth.Scenario.from_config({"duration_s": 0.1, "lungs": {"pressure_Pa": 500.0}})
+    with pytest.raises(InputError, match="pressure_Pa"):
+        sc.with_factors({"lungs.tilt_Pa_per_s": 20000.0, "duration_s": 0.1})

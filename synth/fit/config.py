@@ -50,9 +50,10 @@ TOP_KEYS = ("description", "config", "channels", "span_s", "parameters", "seed",
 WEIGHTS = {"timing": 1.0, "f0": 1.0, "intensity": 1.0, "level": 1.0, "voicing": 1.0, "spectrum": 0.5}
 DEFAULTS = {"seed": 1, "max_evaluations": 300, "population": 0, "sigma0": 0.2, "tolerance": 0.002}
 SCORE_DEFAULTS = {"transition_s": 0.05, "IA": 0.5}
-#: the EMG fit's default parameters: the lung pressure's level, the unrecorded IA's hold level, and
+#: the EMG fit's default parameters: the lung pressure's level and ramp (its slope), the unrecorded
+#: IA's hold level, and
 #: each recorded muscle's delay and gain (added per recorded muscle, see :func:`default_parameters`)
-DEFAULT_EMG_PARAMETERS = ("lungs.scale", "hold.IA")
+DEFAULT_EMG_PARAMETERS = ("lungs.scale", "lungs.tilt_Pa_per_s", "hold.IA")
 
 
 def default_parameters(recorded_muscles) -> list:
@@ -69,6 +70,10 @@ def default_bounds(name: str, start: float) -> tuple | None:
         return (0.5, 1.5)
     if name == "lungs.pressure_Pa":
         return (200.0, 3000.0)
+    if name == "lungs.tilt_Pa_per_s":  # the base ramp's slope changed by up to 300 Pa/s either way
+        return (start - 300.0, start + 300.0)
+    if name == "lungs.onset_s":
+        return (0.005, 0.2)
     if name.startswith("shift_s."):
         return (start - 0.08, start + 0.08)
     if name.startswith("gain."):
@@ -87,6 +92,10 @@ def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
     head, _, tail = name.partition(".")
     if name == "lungs.scale":
         return 1.0
+    if name == "lungs.tilt_Pa_per_s":  # a trend added to the base schedule: none at the start
+        return 0.0
+    if name == "lungs.onset_s":
+        return float(cfg["lungs"]["onset_s"])
     if name == "lungs.pressure_Pa":
         p = cfg["lungs"]["pressure_Pa"]
         return float(p) if not isinstance(p, list) else None

@@ -35,7 +35,7 @@ from . import emgrun
 from ..exceptions import InputError, translated
 
 #: factors with a fixed name, and the prefixes of the named ones (``gain.TA``, ``glottis.rest_length_m``)
-FACTOR_NAMES = ("lungs.scale", "lungs.pressure_Pa", "vowel", "posture.parameter_set", "duration_s", "seed")
+FACTOR_NAMES = ("lungs.scale", "lungs.tilt_Pa_per_s", "lungs.onset_s", "lungs.pressure_Pa", "vowel", "posture.parameter_set", "duration_s", "seed")
 FACTOR_PREFIXES = ("shift_s.", "gain.", "hold.", "glottis.", "tract.", "posture.", "constriction.", "articulation.")
 #: file of a run made from activation arrays (t_s and activation_<MUSCLE>), in its run folder
 ACTIVATIONS_FILE = "activations.npz"
@@ -62,7 +62,9 @@ def check_factor(name: str, origin: str = "") -> None:
 def apply_factors(raw: dict, factors: dict, *, emg: bool, origin: str = "") -> dict:
     """A copy of the configuration table ``raw`` with ``factors`` applied (the factor language of
     synth.sweep.experiments): ``lungs.scale`` multiplies the lung pressure (every breakpoint),
-    ``lungs.pressure_Pa`` sets it; ``shift_s.M``, ``gain.M`` and ``hold.M`` act on the EMG
+    ``lungs.tilt_Pa_per_s`` adds a linear trend to it about the middle of its schedule (the
+    ramp's slope changes, its mean does not; see :func:`tilt_pressure`), ``lungs.onset_s`` sets
+    the rise at the start of the run, ``lungs.pressure_Pa`` sets the pressure; ``shift_s.M``, ``gain.M`` and ``hold.M`` act on the EMG
     processing of muscle M (``[emg] delay_s``, ``gain``, ``hold``; without EMG ``hold.M`` sets the
     constant activation of M); ``glottis.X``, ``tract.X``, ``posture.X`` set a model constant;
     ``vowel``, ``duration_s``, ``seed`` the run's own keys; ``constriction.N.KEY`` sets KEY of the
@@ -78,6 +80,12 @@ def apply_factors(raw: dict, factors: dict, *, emg: bool, origin: str = "") -> d
             lungs = raw.setdefault("lungs", {})
             p = lungs.get("pressure_Pa", cfgmod.DEFAULTS["lungs"]["pressure_Pa"])
             lungs["pressure_Pa"] = [[t, v * value] for t, v in p] if isinstance(p, list) else p * value
+        elif name == "lungs.tilt_Pa_per_s":
+            lungs = raw.setdefault("lungs", {})
+            p = lungs.get("pressure_Pa", cfgmod.DEFAULTS["lungs"]["pressure_Pa"])
+            lungs["pressure_Pa"] = tilt_pressure(p, value, raw.get("duration_s"), origin)
+        elif name == "lungs.onset_s":
+            raw.setdefault("lungs", {})["onset_s"] = value
         elif name == "lungs.pressure_Pa":
             raw.setdefault("lungs", {})["pressure_Pa"] = value
         elif head in ("shift_s", "gain", "hold"):
@@ -102,6 +110,25 @@ def apply_factors(raw: dict, factors: dict, *, emg: bool, origin: str = "") -> d
         else:
             raw[name] = value
     return raw
+
+
+def tilt_pressure(p, slope_Pa_per_s: float, duration_s=None, origin: str = ""):
+    """The lung-pressure schedule ``p`` (breakpoints ``[[t_s, Pa], ...]`` or a constant) with a
+    linear trend of ``slope_Pa_per_s`` added about the middle of its breakpoints' span, so the ramp
+    steepens (or flattens) while its mean stays (the factor ``lungs.tilt_Pa_per_s``).  A constant
+    pressure becomes a ramp over ``[0, duration_s]`` (which it then needs).  Nothing is clipped:
+    a tilt that takes a breakpoint below 0 Pa is refused by the configuration's own range check."""
+    where = f"{origin}: " if origin else ""
+    if isinstance(p, list) and p and len(p) >= 2:
+        t_mid = 0.5 * (float(p[0][0]) + float(p[-1][0]))
+        return [[t, v + slope_Pa_per_s * (t - t_mid)] for t, v in p]
+    if isinstance(p, list):  # one breakpoint: a constant
+        p = p[0][1] if p else cfgmod.DEFAULTS["lungs"]["pressure_Pa"]
+    if not isinstance(duration_s, (int, float)) or isinstance(duration_s, bool) or not duration_s > 0:
+        raise InputError(f"{where}factors.lungs.tilt_Pa_per_s: a constant lung pressure is tilted over the run, "
+                         f"which needs duration_s (or give lungs.pressure_Pa as breakpoints)")  # fmt: skip
+    half = 0.5 * float(duration_s)
+    return [[0.0, p - slope_Pa_per_s * half], [float(duration_s), p + slope_Pa_per_s * half]]
 
 
 def refuse_emg_table(raw: dict, origin: str = "") -> None:

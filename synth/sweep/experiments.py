@@ -16,6 +16,7 @@ An experiment file (TOML)::
     "gain.TA" = [0.8, 1.0]                 # gain on a muscle's activation
     "hold.IA" = [0.2, 0.35]                # constant activation of a muscle not recorded
     "lungs.scale" = [0.8, 1.0, 1.2]        # multiplies the lung-pressure breakpoints
+    "lungs.tilt_Pa_per_s" = [-200, 200]    # adds a trend about the schedule's middle (the ramp)
     "lungs.pressure_Pa" = [800, 1200]      # or sets a constant lung pressure (Pa)
     vowel = ["i", "aa"]
     "glottis.rest_length_m" = [0.010, 0.012]   # any glottis or tract constant, posture.parameter_set
