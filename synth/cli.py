@@ -374,14 +374,26 @@ def main(argv=None) -> int:
     installed, previous = _handling_sigterm()
     try:
         return args.func(args)
+def _left_behind(args) -> str:
+    """What an interrupted command leaves: nothing, except where it resumes (a sweep keeps its
+    finished runs in OUT; a map and a fit keep theirs in OUT.partial)."""
+    out = getattr(args, "output", None)
+    func = getattr(args, "func", None)
+    if func is _cmd_sweep and out:
+        return f"the finished runs are kept in {out}: the same command again runs the rest"
+    if func in (_cmd_map, _cmd_fit) and out:
+        return f"what is finished is kept in {out}.partial: the same command again resumes"
+    return "nothing was written"
+
+
     except SynthError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
     except Terminated:
-        print("synth: terminated; nothing was written", file=sys.stderr)
+        print(f"synth: terminated; {_left_behind(args)}", file=sys.stderr)
         return EXIT_TERMINATED
     except KeyboardInterrupt:
-        print("synth: interrupted; nothing was written", file=sys.stderr)
+        print(f"synth: interrupted; {_left_behind(args)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except OSError as exc:  # e.g. disk full while writing: report the path, not a traceback
         print(f"synth: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)

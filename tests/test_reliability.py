@@ -170,3 +170,15 @@ def test_writing_to_disk_keeps_memory_flat(tmp_path):
         peaks[seconds] = float(r.stdout.strip().splitlines()[-1])
         assert (out / "signals.npz").stat().st_size > seconds * 44100 * (8 + 4 * 18)  # t_s float64, the rest float32
     assert peaks[60] - peaks[6] < 60, peaks
+
+
+def test_an_interrupted_command_says_what_it_leaves_behind():
+    """Ctrl-C's message is true of each command: a run leaves nothing; a sweep keeps its finished
+    runs in OUT, a map and a fit theirs in OUT.partial, and each says how to resume."""
+    from synth.cli import _left_behind, build_parser
+
+    p = build_parser()
+    assert _left_behind(p.parse_args(["run", "-o", "o"])) == "nothing was written"
+    assert "kept in o: the same command again runs the rest" in _left_behind(p.parse_args(["sweep", "e.toml", "-o", "o"]))
+    assert "kept in o.partial" in _left_behind(p.parse_args(["map", "-o", "o"]))
+    assert "kept in o.partial" in _left_behind(p.parse_args(["fit", "t.wav", "-o", "o"]))
