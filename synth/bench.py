@@ -9,9 +9,14 @@
 * cold_run_hihihi_s: a fresh process running the bundled case with a warm cache, timed from
   outside the process (interpreter start, imports, numba's cache loading: what a user waits);
 * peak_memory_MB: peak resident memory of a fresh process synthesising the 60 s case to disk;
-* split: where the time goes (posture, glottis + tract kernel, input/output).
+* split: where the time goes (posture, glottis + tract kernel, input/output);
+* the 60-s run three ways in the same invocation, interleaved: pipelined (``--threads 2``, the
+  default: signals.npz written on a second thread, audio.wav while the figure is drawn), serial
+  (``--threads 1``), and the in-memory synthesis of the same run (EMG, posture, glottis and
+  tract, only the radiated pressure kept): ``ratio_60s_to_in_memory`` is the pipelined run over
+  it (the acceptance of issue 19), with the load average of the machine when measured.
 
-The kernels are serial, so this is one core.
+The kernels are serial; the pipelined run uses a second core for the outputs.
 """
 
 from __future__ import annotations
@@ -50,21 +55,63 @@ def _config_60s(path: Path, seconds: float) -> Path:
     return path
 
 
-def _time_run(emg, cfg, out: Path) -> tuple[float, dict]:
+def _time_run(emg, cfg, out: Path, threads: int | None = None) -> tuple[float, dict]:
     """Wall time of an EMG run to disk, and its split: EMG reading and processing, posture,
-    glottis + tract kernel, collecting the signals, writing the outputs."""
+    glottis + tract kernel, collecting the signals (serial: writing them; pipelined: waiting for
+    the writer thread), writing the outputs after the synthesis; pipelined also ``writer_s``, the
+    writer thread's time, overlapped with the synthesis (not part of the sum)."""
+    from .results import output
     from .scenario import emgrun
 
     t0 = time.perf_counter()
     c, rec, act = emgrun.resolve_inputs(emg, cfg)
     t1 = time.perf_counter()
-    res = emgrun.write_emg_run(out, c, act, rec=rec, force=True, progress=False)
+    with output.default_threads(threads):
+        res = emgrun.write_emg_run(out, c, act, rec=rec, force=True, progress=False)
     t2 = time.perf_counter()
     k = res["timing"]
     split = {"emg_s": t1 - t0, "posture_s": k["posture_s"], "glottis_tract_s": k["audio_s"],
              "collect_s": k["io_s"]}  # fmt: skip
-    split["write_outputs_s"] = (t2 - t1) - sum(k.values())
+    if "run_s" not in k:  # serial: the parts follow one another
+        split["write_outputs_s"] = (t2 - t1) - k["posture_s"] - k["audio_s"] - k["io_s"]
+        return t2 - t0, split
+    # pipelined: posture (with the noise, counted in glottis_tract_s) on the preparing thread and the
+    # signals.npz writer on a third, both overlapped with the kernel; what the kernel waited for each
+    split.update(synthesis_wall_s=k["run_s"], wait_prepare_s=k["wait_prepare_s"], writer_thread_s=k["write_s"],
+                 write_outputs_s=(t2 - t1) - k["run_s"])  # fmt: skip
     return t2 - t0, split
+
+
+def _time_memory(emg, cfg) -> float:
+    """Wall time of the same EMG run synthesised in memory (EMG reading and processing,
+    posture, glottis and tract; only p_out_Pa kept, no file written), serial."""
+    from .engine import pipeline
+    from .scenario import emgrun
+
+    t0 = time.perf_counter()
+    c, rec, act = emgrun.resolve_inputs(emg, cfg)
+    pipeline.synthesize(c, activation=emgrun.activation_table(act), signals=["p_out_Pa"])
+    return time.perf_counter() - t0
+
+
+def compare(emg, cfg, out: Path, repeat: int = 3) -> dict:
+    """The 60-s run pipelined, serial and in memory, interleaved ``repeat`` times after a warm-up
+    of each; medians, the pipelined split, and the load average before and after."""
+    load0 = os.getloadavg()
+    _time_run(emg, cfg, out, 2), _time_run(emg, cfg, out, 1), _time_memory(emg, cfg)
+    piped, serial, memory = [], [], []
+    for _ in range(repeat):
+        piped.append(_time_run(emg, cfg, out, 2))
+        serial.append(_time_run(emg, cfg, out, 1))
+        memory.append(_time_memory(emg, cfg))
+    med = lambda xs: statistics.median(x[0] for x in xs)
+    mid = lambda xs: sorted(xs, key=lambda x: x[0])[len(xs) // 2][1]
+    p, s, m = med(piped), med(serial), statistics.median(memory)
+    return {"wall_s_pipelined": p, "wall_s_serial": s, "wall_s_in_memory": m, "ratio_to_in_memory": p / m,
+            "ratio_serial_to_in_memory": s / m, "runs_s": {"pipelined": [x[0] for x in piped],
+            "serial": [x[0] for x in serial], "in_memory": memory},
+            "split_pipelined_s": mid(piped), "split_serial_s": mid(serial),
+            "load_average": {"before": load0, "after": os.getloadavg()}}  # fmt: skip
 
 
 def _child(kind: str, tmp: str) -> None:
@@ -116,10 +163,9 @@ def run(repeat: int = 3, seconds: float = 60.0) -> dict:
         cold_run = min(cold_run["process_s"], _spawn("hihihi", tmp)["process_s"])
         mem = _spawn("60s", tmp)
         hi = [_time_run(None, None, tmpp / "hi") for _ in range(repeat + 1)][1:]
-        long = [_time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long") for _ in range(repeat)]
+        three = compare(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long", repeat)
     med = lambda xs: statistics.median(x[0] for x in xs)
-    hi_s, long_s = med(hi), med(long)
-    mid = sorted(long, key=lambda x: x[0])[len(long) // 2][1]
+    hi_s, long_s = med(hi), three["wall_s_pipelined"]
     return {
         "machine": {"cpu_count": os.cpu_count(), "python": sys.version.split()[0], "platform": sys.platform},
         "realtime_factor_hihihi": 2.4 / hi_s,
@@ -131,7 +177,13 @@ def run(repeat: int = 3, seconds: float = 60.0) -> dict:
         "cold_run_hihihi_s": cold_run,
         "peak_memory_MB": mem["peak_rss_MB"],
         "repeat": repeat,
-        "split_60s_s": mid,
+        "split_60s_s": three["split_pipelined_s"],
+        "in_memory_60s_s": three["wall_s_in_memory"],
+        "ratio_60s_to_in_memory": three["ratio_to_in_memory"],
+        "wall_s_60s_serial": three["wall_s_serial"],
+        "split_60s_serial_s": three["split_serial_s"],
+        "runs_60s_s": three["runs_s"],
+        "load_average": three["load_average"],
     }
 
 

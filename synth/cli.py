@@ -71,6 +71,7 @@ def _cmd_posture(args) -> int:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
+    from .results.output import default_threads
     from .scenario.core import Scenario
 
     progress = False if args.no_progress else None
@@ -78,7 +79,8 @@ def _cmd_run(args) -> int:
     if args.replay:
         if src or args.config or args.channels or args.emg_kind or args.emg_rate or args.articulation:
             raise InputError("--replay takes the whole run from run.json: give no other input")
-        Scenario.replay(args.replay).write(args.output, force=args.force, progress=progress)
+        with default_threads(args.threads):
+            Scenario.replay(args.replay).write(args.output, force=args.force, progress=progress)
         print(f"replayed {args.replay} into {args.output}")
         return EXIT_OK
     emg_opts = {"channels": args.channels, "emg_kind": args.emg_kind, "emg_rate": args.emg_rate}
@@ -98,7 +100,8 @@ def _cmd_run(args) -> int:
         raise InputError("--tier and --phone-table go with --articulation phones.TextGrid")
     for line in sc.emg_activation.log if sc.emg_activation is not None else ():
         print(line, file=sys.stderr)
-    res = sc.write(args.output, force=args.force, progress=progress)
+    with default_threads(args.threads):
+        res = sc.write(args.output, force=args.force, progress=progress)
     m = res["model"]
     extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     print(f"wrote {args.output}/audio.wav, signals.npz, figure.png, run.json{extra} "
@@ -132,9 +135,6 @@ def _cmd_sweep(args) -> int:
     return EXIT_OK
 
 
-def _cmd_map(args) -> int:
-    from .results import posturing
-    from .sweep import voicemap
 def _cmd_fit(args) -> int:
     from .fit import run as fitrun
 
@@ -147,6 +147,9 @@ def _cmd_fit(args) -> int:
     return EXIT_OK
 
 
+def _cmd_map(args) -> int:
+    from .results import posturing
+    from .sweep import voicemap
 
     hold = posturing.parse_levels(args.hold, option="--hold")
     settings = voicemap.build(args.pressure, _float_list("ct", args.ct), _float_list("ta", args.ta), hold=hold,
@@ -166,9 +169,6 @@ def _float_list(name: str, text: str) -> list:
         raise InputError(f"--{name} {text!r}: expected comma-separated levels, e.g. 0,0.2,0.4") from None
 
 
-def _cmd_bench(args) -> int:
-    import json as _json
-
 def _cmd_studio(args) -> int:
     try:
         from .studio import server
@@ -183,6 +183,9 @@ def _cmd_studio(args) -> int:
     return EXIT_OK
 
 
+def _cmd_bench(args) -> int:
+    import json as _json
+
     from . import bench
 
     res = bench.run(repeat=args.repeat, seconds=args.seconds)
@@ -195,6 +198,9 @@ def _cmd_studio(args) -> int:
           f"{res['cold_run_hihihi_s']:.2f} s")
     print(f"peak memory, {res['audio_s_60s']:g} s to disk: {res['peak_memory_MB']:.0f} MB")
     print("split of the 60 s run: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in res["split_60s_s"].items()))
+    print(f"the 60 s run pipelined {res['wall_s_60s']:.2f} s, serial {res['wall_s_60s_serial']:.2f} s, in memory "
+          f"{res['in_memory_60s_s']:.2f} s: {res['ratio_60s_to_in_memory']:.2f}x the synthesis in memory "
+          f"(load average {res['load_average']['before'][0]:.1f})")
     return EXIT_OK
 
 
@@ -271,6 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "TextGrid (vowels and stops: docs/articulation.md), on the run's clock")
     r.add_argument("--tier", metavar="NAME", help="the TextGrid's phone tier (default: phones, phone, or the only one)")
     r.add_argument("--phone-table", metavar="TABLE.csv", help="your own label table (label,kind,preset_or_place)")
+    r.add_argument("--threads", type=int, choices=(1, 2), help="2: write the outputs on a second thread while the "
+                   "synthesis goes on (the default on two cores or more); 1: one thread (a cluster's one-core "
+                   "workers). The same files either way")
     _output_arguments(r)
     r.set_defaults(func=_cmd_run)
 
@@ -320,15 +329,6 @@ def build_parser() -> argparse.ArgumentParser:
     _dask_arguments(v)
     v.set_defaults(func=_cmd_map)
 
-    b = sub.add_parser(
-        "bench",
-        help="realtime factor, compile time and memory of the whole pipeline on this machine",
-        description="Time synth run on the bundled |hi-hi-hi| and on 60 s of speech (outputs written), the numba "
-        "compile time, a cold run with a warm cache, and peak memory (see synth/bench.py).",
-    )
-    b.add_argument("--json", action="store_true", help="print JSON")
-    b.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
-    b.add_argument("--seconds", type=float, default=60.0, help="length of the long run (default 60 s)")
     ft = sub.add_parser(
         "fit",
         help="fit the larynx to a recording (CMA-ES over synth runs, on Dask): EMG gains and delays, lung pressure",
@@ -361,19 +361,19 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--no-browser", action="store_true", help="do not open the page in a browser")
     st.set_defaults(func=_cmd_studio)
 
+    b = sub.add_parser(
+        "bench",
+        help="realtime factor, compile time and memory of the whole pipeline on this machine",
+        description="Time synth run on the bundled |hi-hi-hi| and on 60 s of speech (outputs written), the numba "
+        "compile time, a cold run with a warm cache, and peak memory (see synth/bench.py).",
+    )
+    b.add_argument("--json", action="store_true", help="print JSON")
+    b.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
+    b.add_argument("--seconds", type=float, default=60.0, help="length of the long run (default 60 s)")
     b.set_defaults(func=_cmd_bench)
     return parser
 
 
-def main(argv=None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return EXIT_ERROR
-    installed, previous = _handling_sigterm()
-    try:
-        return args.func(args)
 def _left_behind(args) -> str:
     """What an interrupted command leaves: nothing, except where it resumes (a sweep keeps its
     finished runs in OUT; a map and a fit keep theirs in OUT.partial)."""
@@ -386,6 +386,15 @@ def _left_behind(args) -> str:
     return "nothing was written"
 
 
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_ERROR
+    installed, previous = _handling_sigterm()
+    try:
+        return args.func(args)
     except SynthError as exc:
         print(f"synth: error: {exc}", file=sys.stderr)
         return EXIT_ERROR

@@ -36,6 +36,8 @@ NOT_PARAMETERS = {
     "synth.scenario.core.apply_factors": {k: "a configuration key" for k in ("vowel", "duration_s", "seed", "gain",
                                                                               "hold")},  # fmt: skip
     "synth.scenario.core.Scenario.from_activations": {"duration_s": "a configuration key"},
+    "synth.engine.pipeline.run": {k: "a key of the summary's timing" for k in ("posture_s", "write_s",
+                                                                              "wait_prepare_s", "run_s", "io_s")},  # fmt: skip
 }
 
 IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")

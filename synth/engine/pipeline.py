@@ -4,7 +4,9 @@ The run is processed in blocks of about a second: the posture model is integrate
 (from the state the last block ended in), its track becomes the control-rate drive of the
 coupled numba kernel (:mod:`synth.engine.kernels`), and the block's signals go to a *sink* (memory for
 the Python API, memory-mapped files for ``synth run``), so memory stays bounded however long the
-run.
+run.  ``run(..., threads=2)`` (``synth run``'s default on two cores) pipelines the loop: the next
+block is prepared and the last one written on threads of their own while the kernel runs, with
+the same calls in the same order, so the outputs are the same bytes (:func:`run`).
 """
 
 from __future__ import annotations
@@ -432,13 +434,19 @@ class Engine:
             raise
 
     def _step(self, sink) -> int:
+        return self._synthesize(self._prepare(self.blocks, self.i0), sink)
+
+    def _prepare(self, k: int, i0: int) -> tuple:
+        """What block ``k`` (from sample ``i0``) needs before the kernel: the posture over it (from
+        the state the last prepared block ended in), its drive, a scored run's tube areas, the
+        noise.  Blocks are prepared in order, each once; nothing here reads the kernel's state,
+        so a pipelined run prepares the next block while the kernel runs this one."""
         import time
 
         model = self.model
-        sr, dtp, k = model.sr_Hz, model.posture_dt_s, self.blocks
+        sr, dtp = model.sr_Hz, model.posture_dt_s
         t0 = k * self.block_T
         t1 = (k + 1) * self.block_T
-        i0 = self.i0
         i1 = min(self.n_total, int(math.ceil(t1 * sr - 1e-9)))
         n_steps = self.steps_per_block
         if i1 >= self.n_total:  # last block: just long enough to cover the last sample
@@ -450,25 +458,43 @@ class Engine:
         drive = np.ascontiguousarray(_drive(track, model, self.lung_pressure_Pa(track.t_s)))
         c1 = time.perf_counter()
         n = i1 - i0
+        table = model.tube_areas(track.t_s) if model.score is not None else None
+        noise = self.noise.draw(n)
+        c2 = time.perf_counter()
+        return t0, i0, i1, track, drive, table, noise, c1 - c0, c2 - c1
+
+    def _synthesize(self, block: tuple, sink, later: bool = False) -> int:
+        """The kernel over a prepared block (:meth:`_prepare`), the block's signals into ``sink``;
+        ``later``: the posture-rate signals are interpolated into the block by the sink's thread
+        (:class:`_WriterThread`) before it writes them, off the kernel's path."""
+        import time
+
+        t0, i0, i1, track, drive, table, noise, posture_s, extra_s = block
+        sr, dtp = self.model.sr_Hz, self.model.posture_dt_s
+        c1 = time.perf_counter()
+        n = i1 - i0
         if self._out is None or self._out.shape[1] < n:  # one buffer for every block (no page faults per block)
             self._out = np.empty((SK.N_OUT, n))
         out = self._out[:, :n]
-        table = model.tube_areas(track.t_s) if model.score is not None else None
-        status, bad = self.kernel.run(i0, n, drive, t0, 1.0 / dtp, self.noise.draw(n), self._out, table)
+        status, bad = self.kernel.run(i0, n, drive, t0, 1.0 / dtp, noise, self._out, table)
         if status != SK.STATUS_OK:
             t_bad = (i0 + bad) / sr
             q = _DIVERGED_QUANTITY[status]
             raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
                                      t_s=t_bad, quantity=q, hint=_DIVERGED_HINT[status])  # fmt: skip
-        SK.interpolate_drive(i0, n, drive, t0, 1.0 / dtp, float(sr), _PT_ROWS, _PT_COLS, self._out)
-        c2 = time.perf_counter()
-        sink.write(i0, np.arange(i0, i1) / sr, out)
+        if later:
+            c2 = time.perf_counter()
+            sink.write_later(i0, np.arange(i0, i1) / sr, out, drive, t0)
+        else:
+            SK.interpolate_drive(i0, n, drive, t0, 1.0 / dtp, float(sr), _PT_ROWS, _PT_COLS, self._out)
+            c2 = time.perf_counter()
+            sink.write(i0, np.arange(i0, i1) / sr, out)
         if self.keep_posture:
             self._post_t.append(track.t_s[:-1:self._decim])
             self._post_rows.append(track.state[:-1:self._decim])
         c3 = time.perf_counter()
-        self.timing["posture_s"] += c1 - c0
-        self.timing["audio_s"] += c2 - c1
+        self.timing["posture_s"] += posture_s
+        self.timing["audio_s"] += extra_s + c2 - c1
         self.timing["io_s"] += c3 - c2
         self.i0 = i1
         self.blocks += 1
@@ -484,16 +510,226 @@ class Engine:
         }  # fmt: skip
 
 
+class _WriterThread:
+    """A sink's writes on a thread of their own, while the engine synthesises the next block (the
+    coupled kernel and the posture integration release the GIL, and so do the sink's pwrite,
+    CRC-32 and numpy work): a :class:`Sink` in front of ``sink`` for one :class:`Engine`.
+
+    Each block goes through a bounded queue of ``depth`` blocks; the engine's output buffer is
+    handed over with it (no copy) and the engine takes a written one back, or a new one while
+    fewer than ``depth`` + 2 exist, so memory stays bounded.  The blocks are written in order,
+    by the same ``sink.write`` calls as the serial loop, so the sink ends with the same bytes.
+    An error of the writer is raised in the main thread, the same exception object, at the
+    next block or at :meth:`finish`; :meth:`stop` (on any error of the run) lets the block being
+    written finish, drops the rest and joins the thread, so that no thread outlives the run."""
+
+    def __init__(self, sink, engine: Engine, depth: int = 1):
+        import queue
+        import threading
+
+        self.sink, self.engine = sink, engine
+        self.todo = queue.Queue(maxsize=depth)
+        self.free = queue.Queue()
+        self.error = None
+        self.write_s = 0.0
+        self._empty = queue.Empty
+        self._full = queue.Full
+        self.thread = threading.Thread(target=self._loop, name="synth-writer", daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        import time
+
+        try:
+            while True:
+                item = self.todo.get()
+                if item is None:
+                    return
+                i0, t_s, out, buf, drive, t0 = item
+                c = time.perf_counter()
+                if drive is not None:  # the posture-rate rows, as the serial loop fills them
+                    m = self.engine.model
+                    SK.interpolate_drive(i0, t_s.size, drive, t0, 1.0 / m.posture_dt_s, float(m.sr_Hz), _PT_ROWS,
+                                         _PT_COLS, buf)  # fmt: skip
+                self.sink.write(i0, t_s, out)
+                self.write_s += time.perf_counter() - c
+                self.free.put(buf)
+        except BaseException as exc:  # noqa: BLE001 -- raised again in the main thread
+            self.error = exc
+
+    def _put(self, item) -> None:
+        while True:
+            if self.error is not None:
+                raise self.error
+            if not self.thread.is_alive():  # (its error, if any, was set before it ended)
+                if self.error is not None:
+                    raise self.error
+                raise RuntimeError("the signal writer stopped")
+            try:
+                self.todo.put(item, timeout=0.05)
+                return
+            except self._full:
+                continue
+
+    def write(self, i0: int, t_s: np.ndarray, out: np.ndarray, drive=None, drive_t0_s: float = 0.0) -> None:
+        buf = self.engine._out
+        self._put((i0, t_s, out, buf, drive, drive_t0_s))
+        try:  # the next block into a written buffer, or a new one (allocated by the engine)
+            self.engine._out = self.free.get_nowait()
+        except self._empty:
+            self.engine._out = None
+
+    def write_later(self, i0: int, t_s: np.ndarray, out: np.ndarray, drive: np.ndarray, drive_t0_s: float) -> None:
+        """:meth:`write`, the posture-rate rows (SK.PASS_THROUGH) interpolated from ``drive`` first."""
+        self.write(i0, t_s, out, drive, drive_t0_s)
+
+    def finish(self) -> None:
+        """Wait for every block to be written; raise the writer's error, if any."""
+        self._put(None)
+        self._join()
+        if self.error is not None:
+            raise self.error
+
+    def stop(self) -> None:
+        """After an error of the run: drop the blocks not yet written and join the thread."""
+        while True:
+            try:
+                self.todo.get_nowait()
+            except self._empty:
+                break
+        try:
+            self.todo.put_nowait(None)
+        except self._full:  # (the writer took nothing since: it is stopping on an error)
+            pass
+        self._join()
+
+    def _join(self) -> None:
+        _join(self.thread)  # a Ctrl-C during the join waits for the block being written
+
+
+class _PrepareThread:
+    """The next block's posture, drive and noise (:meth:`Engine._prepare`) on a thread of their
+    own, one block ahead of the kernel (the posture integration releases the GIL), in order and
+    each block once, so the kernel gets what the serial loop would give it.  An error is raised
+    in the main thread, the same exception object, when the block it stopped at is asked for;
+    :meth:`stop` joins the thread."""
+
+    def __init__(self, engine: Engine, depth: int = 1):
+        import queue
+        import threading
+
+        self.engine = engine
+        self.ready = queue.Queue(maxsize=depth)
+        self.halt = threading.Event()
+        self.error = None
+        self._empty, self._full = queue.Empty, queue.Full
+        self.thread = threading.Thread(target=self._loop, name="synth-prepare", daemon=True)
+        self.thread.start()
+
+    def _loop(self) -> None:
+        e = self.engine
+        try:
+            k, i0 = e.blocks, e.i0
+            while i0 < e.n_total and not self.halt.is_set():
+                block = e._prepare(k, i0)
+                k, i0 = k + 1, block[2]
+                while not self.halt.is_set():
+                    try:
+                        self.ready.put(block, timeout=0.05)
+                        break
+                    except self._full:
+                        continue
+        except BaseException as exc:  # noqa: BLE001 -- raised again in the main thread
+            self.error = exc
+
+    def next(self) -> tuple:
+        """The next prepared block (waits for it)."""
+        while True:
+            try:
+                return self.ready.get(timeout=0.05)
+            except self._empty:
+                if not self.thread.is_alive():
+                    try:
+                        return self.ready.get_nowait()
+                    except self._empty:
+                        pass
+                    if self.error is not None:
+                        raise self.error from None
+                    raise RuntimeError("the block preparation stopped") from None
+
+    def stop(self) -> None:
+        self.halt.set()
+        while True:
+            try:
+                self.ready.get_nowait()
+            except self._empty:
+                break
+        _join(self.thread)
+
+
+def _join(thread) -> None:
+    """Join ``thread``; a Ctrl-C meanwhile waits for it too, then goes on."""
+    pending = None
+    while thread.is_alive():
+        try:
+            thread.join()
+        except BaseException as exc:  # noqa: BLE001
+            pending = pending or exc
+    if pending is not None:
+        raise pending
+
+
 @translating
 def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BLOCK_S,
-        keep_posture: bool = False) -> dict:
+        keep_posture: bool = False, threads: int = 1) -> dict:
     """Synthesize the whole run into ``sink`` (an :class:`Engine` stepped to the end); returns
-    :meth:`Engine.summary`.  Memory stays bounded: only one block is held at a time."""
+    :meth:`Engine.summary`.  Memory stays bounded: only a few blocks are held at a time.
+
+    ``threads = 1`` (the default: the Python API, a sweep's workers) writes each block between
+    two blocks; ``threads = 2`` pipelines the run: the posture, drive and noise of the next block
+    are prepared on one thread (:class:`_PrepareThread`) and the sink writes each block on
+    another (:class:`_WriterThread`) while the kernel runs this one, the same calls in the same
+    order, hence the same outputs.  The summary's timing then has ``posture_s`` on the
+    preparing thread, and adds ``write_s`` (the writer's time), ``wait_prepare_s`` (the kernel
+    waiting for a prepared block) and ``run_s`` (the wall time of the loop); ``io_s`` is the
+    time the kernel waited for the writer."""
+    import time
+
+    if threads not in (1, 2):
+        raise InputError(f"threads = {threads!r} is outside the allowed values 1 (serial) and 2 (pipelined)")
     engine = Engine(model, block_s=block_s, keep_posture=keep_posture)
-    with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
-        while not engine.done:
-            bar.update(engine.step(sink) / model.sr_Hz)
-    return engine.summary()
+    if threads == 1:
+        with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
+            while not engine.done:
+                bar.update(engine.step(sink) / model.sr_Hz)
+        return engine.summary()
+    if not isinstance(sink, Sink):
+        raise InputError(f"Engine.step: the sink ({type(sink).__name__}) has no write(i0, t_s, out) method")
+    c0 = time.perf_counter()
+    wait = 0.0
+    writer = _WriterThread(sink, engine)
+    prep = None
+    try:
+        prep = _PrepareThread(engine)
+        with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
+            while not engine.done:
+                c = time.perf_counter()
+                block = prep.next()
+                wait += time.perf_counter() - c
+                bar.update(engine._synthesize(block, writer, later=True) / model.sr_Hz)
+        writer.finish()
+        prep.stop()
+    except BaseException:
+        engine.failed = "the run stopped"
+        try:
+            if prep is not None:
+                prep.stop()
+        finally:
+            writer.stop()
+        raise
+    summary = engine.summary()
+    summary["timing"].update(write_s=writer.write_s, wait_prepare_s=wait, run_s=time.perf_counter() - c0)
+    return summary
 
 
 @dataclass

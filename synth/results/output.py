@@ -11,6 +11,7 @@ accuracy), which halves what a long run writes; the Python API keeps float64.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import soundfile as sf
 from .io import atomic_output_folder, write_json, writing
 from .npzstream import NpzStream
 from ..engine.pipeline import KERNEL_ROWS, SIGNAL_KEYS, build_model, run, signal_keys, signal_row
+from ..exceptions import InputError
 from .provenance import provenance
 
 #: audio.wav is scaled so that its peak sits at -1 dBFS; the scale is recorded in run.json.
@@ -34,6 +36,70 @@ EVENTS_FILE = "events.TextGrid"
 
 #: dtype of every signal in signals.npz but t_s
 SIGNAL_DTYPE = np.float32
+
+#: threads of :func:`write_run` when it is given none (``synth run --threads`` sets it): 2
+#: pipelines the run (signals.npz written while the next block is synthesised, audio.wav while
+#: the figure is drawn), 1 keeps the serial path; None: 2 where the machine has two cores or more
+DEFAULT_THREADS = None
+
+
+def run_threads(threads=None) -> int:
+    """The threads a run folder is written with: ``threads``, else DEFAULT_THREADS, else 2 on a
+    machine with two cores or more (1 on one core)."""
+    import os
+
+    t = DEFAULT_THREADS if threads is None else threads
+    if t is None:
+        return 2 if (os.cpu_count() or 1) >= 2 else 1
+    if t not in (1, 2):
+        raise InputError(f"threads = {t!r} is outside the allowed values 1 (serial) and 2 (pipelined)")
+    return int(t)
+
+
+@contextlib.contextmanager
+def default_threads(threads=None):
+    """DEFAULT_THREADS = ``threads`` within the block (None: left as it is); ``synth run --threads``."""
+    global DEFAULT_THREADS
+    saved = DEFAULT_THREADS
+    if threads is not None:
+        run_threads(threads)  # checked
+        DEFAULT_THREADS = threads
+    try:
+        yield
+    finally:
+        DEFAULT_THREADS = saved
+
+
+def _in_thread(fn):
+    """Start ``fn()`` on a thread; returns a function that waits for it (however often
+    interrupted) and returns its value or raises its error."""
+    import threading
+
+    box = {}
+
+    def target():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 -- raised again by result()
+            box["error"] = exc
+
+    th = threading.Thread(target=target, name="synth-wav", daemon=True)
+    th.start()
+
+    def result():
+        pending = None
+        while th.is_alive():
+            try:
+                th.join()
+            except BaseException as exc:  # noqa: BLE001 -- a Ctrl-C waits for the thread, then goes on
+                pending = pending or exc
+        if pending is not None:
+            raise pending
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    return result
 
 
 class DiskSink:
@@ -211,14 +277,18 @@ def write_events(path: Path, model, t_s, contact_m2) -> list[dict]:
 
 
 def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = None, activation=None,
-              extra_files=None, extra_provenance=None, figure_extra=None, model=None) -> dict:
+              extra_files=None, extra_provenance=None, figure_extra=None, model=None, threads=None) -> dict:
     """Run a resolved configuration and write OUT.  ``extra_files(tmp)`` may add files (the EMG
     front end writes its envelopes); ``extra_provenance`` (a table, or a function of the
     temporary folder returning one, called after ``extra_files``) is added to run.json;
     ``figure_extra`` is passed to the figure (EMG panels); ``model`` is the model already built
-    from ``cfg`` and ``activation`` (synth.Scenario passes its own)."""
+    from ``cfg`` and ``activation`` (synth.Scenario passes its own).  ``threads``
+    (:func:`run_threads`): 2 writes signals.npz on a second thread as the blocks come and
+    audio.wav while the figure is drawn; 1 writes everything in turn.  The files are the same
+    bytes either way, and an error is the same one line."""
     from .. import display
 
+    threads = run_threads(threads)
     if model is None:
         model = build_model(cfg, activation)
     with atomic_output_folder(out, force) as tmp:
@@ -226,16 +296,37 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
         with writing(out, "signals.npz"):
             sink = DiskSink(tmp / "signals.npz", model.n_samples, model.sr_Hz, signal_keys(model))
             try:
-                summary = run(model, sink, progress=progress)
+                summary = run(model, sink, progress=progress, threads=threads)
                 sink.close()
             except BaseException:
                 sink.abort()
                 raise
-        with writing(out, "audio.wav", errors=(sf.SoundFileRuntimeError,)):
-            full_scale = write_wav(tmp / "audio.wav", sink.p_out_chunks(), sink.p_out_peak, model.sr_Hz)
-        figure = display.plot_run(sink.envelopes(), model, extra=figure_extra)
-        with writing(out, "figure.png"):
-            display.save(figure, tmp / "figure.png")
+
+        def audio():
+            return write_wav(tmp / "audio.wav", sink.p_out_chunks(), sink.p_out_peak, model.sr_Hz)
+
+        wav_errors = (sf.SoundFileRuntimeError,)
+        if threads == 1:
+            with writing(out, "audio.wav", errors=wav_errors):
+                full_scale = audio()
+        else:  # the WAV (numpy and libsndfile, without the GIL) while the figure is drawn
+            wav = _in_thread(audio)
+        try:
+            figure = display.plot_run(sink.envelopes(), model, extra=figure_extra)
+            with writing(out, "figure.png"):
+                display.save(figure, tmp / "figure.png")
+        except BaseException as exc:
+            if threads != 1:  # no thread left running; the WAV's error first, as in the serial order
+                try:
+                    wav()
+                except Exception as wav_exc:  # noqa: BLE001
+                    if isinstance(exc, Exception):  # (a Ctrl-C stays a Ctrl-C)
+                        with writing(out, "audio.wav", errors=wav_errors):
+                            raise wav_exc from None
+            raise
+        if threads != 1:
+            with writing(out, "audio.wav", errors=wav_errors):
+                full_scale = wav()
         if model.score is not None:
             outline = sink.contact_outline()
             with writing(out, EVENTS_FILE):
