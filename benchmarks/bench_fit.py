@@ -1,7 +1,17 @@
-"""``synth fit``'s acceptance fits (issue 16): identifiability on the bundled case, with EMG.
+"""``synth fit``'s acceptance fits (issue 16): identifiability on the bundled case, with EMG, and
+(``--recordings``) the fits of real recordings without EMG.
 
     python benchmarks/bench_fit.py [--seeds 1 2] [--max-evaluations 140] [--default-set] [--workers 2]
                                    [--out /tmp/bench_fit] [--figure docs/figures/fit.png] [--json]
+    python benchmarks/bench_fit.py --recordings [--workers 2] [--out /tmp/bench_fit]
+                                   [--figure-dir docs/figures] [--json]
+
+``--recordings`` fits allison's "hello" (examples/fit_hello.toml) and kristoff's "hi"
+(examples/fit_hi.toml, kristoff.wav 0.90-1.45 s) as the examples say, and prints, against the
+issue's targets: the voicing agreement (>= 0.85), every voiced stretch's onset and offset
+difference (within 20 ms), the F0 RMSE (<= 150 cents) and the intensity correlation over the
+target's frames above its noise floor (>= 0.8); ``--figure-dir`` copies each fit.png there as
+fit_hello.png and fit_hi.png.
 
 A target is made from the bundled |hi-hi-hi| with known changes (lungs.scale 0.9: pressure_Pa
 [[0, 900], [2.4, 1350]] against the bundled [[0, 1000], [2.4, 1500]]; shift_s.PCA +0.03 s:
@@ -110,6 +120,49 @@ def report(label: str, res: dict) -> dict:
     return row
 
 
+RECORDINGS = {"hello": ("tests/data/recordings/hello.wav", "examples/fit_hello.toml"),
+              "hi": ("tests/data/recordings/kristoff.wav", "examples/fit_hi.toml")}
+REAL = {"voicing_agreement": 0.85, "timing_s": 0.020, "f0_rmse_cents": 150.0, "intensity_r": 0.8}
+
+
+def fit_recordings(out: Path, workers: int, figure_dir) -> list:
+    from synth.fit.run import run_fit
+
+    rows = []
+    for label, (wav, toml) in RECORDINGS.items():
+        t = time.perf_counter()
+        res = run_fit(ROOT / wav, out / f"fit_{label}", config=ROOT / toml, workers=workers, force=True,
+                      progress=False, echo=lambda s: None)  # fmt: skip
+        wall = time.perf_counter() - t
+        m = res["measures"]
+        ivs = res["voiced_intervals_s"]
+        d = list(m["onset_differences_s"]) + list(m["offset_differences_s"])
+        paired = len(ivs["target"]) == len(ivs["best"]) == len(m["onset_differences_s"])
+        worst = max(abs(v) for v in d) if d and paired else float("inf")
+        f0 = m["f0_rmse_cents"] if m["f0_rmse_cents"] is not None else float("inf")
+        r = res["intensity_correlation_above_floor"]
+        row = {"fit": label, "voicing_agreement": m["voicing_agreement"], "onset_differences_ms":
+               [v * 1e3 for v in m["onset_differences_s"]], "offset_differences_ms":
+               [v * 1e3 for v in m["offset_differences_s"]], "f0_rmse_cents": f0, "intensity_r_above_floor": r,
+               "n_evaluations": res["n_evaluations"], "wall_s": wall, "pitch_range_Hz": res["pitch_range_Hz"],
+               "parameters": {k: v["value"] for k, v in res["parameters"].items()}}  # fmt: skip
+        row["within_targets"] = bool(m["voicing_agreement"] >= REAL["voicing_agreement"] and worst <= REAL["timing_s"]
+                                     and f0 <= REAL["f0_rmse_cents"] and r >= REAL["intensity_r"])  # fmt: skip
+        print(f"{label}: {res['n_evaluations']} evaluations in {wall:.0f} s, "
+              f"objective {res['objective']['total']:.4g}, "
+              f"pitch range {res['pitch_range_Hz'][0]:g}-{res['pitch_range_Hz'][1]:g} Hz")  # fmt: skip
+        print(f"  voicing agreement {m['voicing_agreement']:.3f} (>= 0.85); onsets "
+              f"{', '.join(f'{v:+.0f}' for v in row['onset_differences_ms'])} ms, offsets "
+              f"{', '.join(f'{v:+.0f}' for v in row['offset_differences_ms'])} ms (within 20 ms"
+              f"{'' if paired else '; the stretches do not pair'}); F0 RMSE {f0:.0f} cents (<= 150); intensity r "
+              f"above the floor {r:.3f} (>= 0.8): {'ok' if row['within_targets'] else 'FAILS'}")  # fmt: skip
+        print(f"  parameters: { {k: round(v, 4) for k, v in row['parameters'].items()} }")
+        if figure_dir:
+            shutil.copy(out / f"fit_{label}" / "fit.png", ROOT / figure_dir / f"fit_{label}.png")
+        rows.append(row)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
@@ -120,9 +173,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="/tmp/bench_fit")
     ap.add_argument("--figure", help="copy the first seed's fit.png here (e.g. docs/figures/fit.png)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--recordings", action="store_true", help="fit the real recordings without EMG instead")
+    ap.add_argument("--figure-dir", help="with --recordings: copy the fits' fit.png here (e.g. docs/figures)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.recordings:
+        rows = fit_recordings(out, args.workers, args.figure_dir)
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        return 0
     target = make_target(out)
     rows = []
     for seed in args.seeds:

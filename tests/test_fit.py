@@ -2,7 +2,8 @@
 
 Cost: one reduced fit (0.6 s of the bundled case, one parameter, 8 evaluations, 1 worker) and its
 resumption (4 evaluations), plus three in-process evaluations: 31 s on the 2-core machine
-(-n 0, load average 1.6; 5 minutes when that machine was loaded to 11).
+(-n 0, load average 1.6; 47 s at load average 3-4; 5 minutes when that machine was loaded to 11).
+The score's knots are checked without a run (under 0.1 s).
 """
 
 from __future__ import annotations
@@ -75,6 +76,10 @@ def test_bad_fit_toml_exits_2_with_one_line(tmp_path, capsys):
     cfg.write_text("max_evaluations = 1\n")
     assert cli.main(["fit", str(wav), "--config", str(cfg), "-o", str(tmp_path / "OUT")]) == 2
     assert "max_evaluations" in capsys.readouterr().err
+    cfg.write_text("pitch_range_Hz = [200, 300]\n")  # the ceiling must be an octave above the floor
+    assert cli.main(["fit", str(wav), "--config", str(cfg), "-o", str(tmp_path / "OUT")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pitch_range_Hz" in err
     assert not (tmp_path / "OUT").exists() and not (tmp_path / "OUT.partial").exists()
 
 
@@ -85,6 +90,55 @@ def test_a_recording_without_voicing_exits_2_with_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no voicing" in err and "noise.wav" in err
     assert not (tmp_path / "OUT").exists() and not (tmp_path / "OUT.partial").exists()
+
+
+def _side(intervals, f0_of_t):
+    """A stand-in for compare's Side: 1 ms frames, F0 from ``f0_of_t`` inside ``intervals``, else 0."""
+    from types import SimpleNamespace
+
+    t = np.arange(0, 1.0, 0.001)
+    f0 = np.zeros_like(t)
+    for a, b in intervals:
+        m = (t >= a) & (t <= b)
+        f0[m] = f0_of_t(t[m])
+    return SimpleNamespace(frame_t_s=t, f0_Hz=f0, voiced_intervals_s=list(intervals))
+
+
+def test_the_ct_knots_first_guess_follows_the_recorded_f0():
+    from synth.fit import score
+
+    # an octave's fall, uniform in log F0, over one stretch: its thirds' medians lie 1/3 octave
+    # above, at and below the median F0, so the knots are CT_REF + CT_PER_OCTAVE * (1/3, 0, -1/3)
+    rec = _side([(0.1, 0.4)], lambda t: 200.0 * 2.0 ** (-(t - 0.1) / 0.3))
+    want = [score.CT_REF + score.CT_PER_OCTAVE * d for d in (1 / 3, 0.0, -1 / 3)]
+    assert score.ct_knot_guess(rec)[0] == pytest.approx(want, abs=0.01)
+    # two stretches, two triples, on one reference (the recording's median F0): a level F0 gives one
+    # level at its three knots; a two-octave rise is clipped to [0, 1]
+    rec = _side([(0.1, 0.3), (0.5, 0.8)], lambda t: np.where(t < 0.4, 150.0, 150.0 * 4.0 ** ((t - 0.5) / 0.3)))
+    (flat, rise) = score.ct_knot_guess(rec)
+    assert flat[0] == flat[1] == flat[2] < score.CT_REF
+    assert rise[0] < rise[1] < rise[2] == 1.0 and all(0.0 <= v <= 1.0 for v in rise)
+    # the contour passes through the knots (at their times, each stretch's onset, middle and offset less
+    # LEAD_S) and is held outside them
+    times = score.ct_knot_times(rec.voiced_intervals_s)
+    problem = {"duration_s": 1.0, "transition_s": 0.05, "n_syllables": 2, "IA": 0.5, "ct_knot_times_s": times}
+    values = {"score.PCA": 0.4, "score.LCA": 0.5, "score.TA.1": 0.3, "score.TA.2": 0.3,
+              "score.onset_s.1": 0.06, "score.offset_s.1": 0.26, "score.onset_s.2": 0.46, "score.offset_s.2": 0.76}
+    knots = [0.6, 0.1, 0.3, 0.9, 0.2, 0.5]
+    values.update({f"score.CT.{k}.{j}": knots[3 * (k - 1) + i] for k in (1, 2) for i, j in enumerate(score.KNOTS)})
+    t, lv = score.activations(problem, values)
+    flat_t = [x for tr in times for x in tr]
+    assert flat_t == pytest.approx([0.06, 0.16, 0.26, 0.46, 0.61, 0.76])
+    assert np.interp(flat_t, t, lv["CT"]) == pytest.approx(knots, abs=1e-9)
+    assert lv["CT"][0] == 0.6 and lv["CT"][-1] == 0.5
+    assert np.interp(0.11, t, lv["CT"]) == pytest.approx(0.35)
+    # the lung pressure: knots at the first onset, the voiced span's middle and the last offset (less
+    # LEAD_S), held before and after
+    ptimes = score.pressure_knot_times(rec.voiced_intervals_s)
+    problem.update(base_raw={}, factor_names=[], pressure_knot_times_s=ptimes)
+    values.update({"score.lungs.start_Pa": 500.0, "score.lungs.mid_Pa": 1200.0, "score.lungs.end_Pa": 300.0})
+    pts = np.asarray(score._raw(problem, values)["lungs"]["pressure_Pa"])
+    assert pts == pytest.approx(np.array([[0.0, 500.0], [0.06, 500.0], [0.41, 1200.0], [0.76, 300.0], [1.0, 300.0]]))
 
 
 def test_a_missing_voiced_stretch_costs_and_never_crashes():

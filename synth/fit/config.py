@@ -8,6 +8,8 @@ Every key is optional::
                                # otherwise the defaults
     channels = "PCA,CT,TA,LCA" # the EMG's channel order, as synth run --channels
     span_s = [0.90, 1.45]      # a recorded TARGET's stretch to fit (default: all of it)
+    pitch_range_Hz = [75, 600] # Praat's pitch floor and ceiling, for the target and every simulation
+                               # alike (default: compare's, 60-600 Hz)
     parameters = ["lungs.scale", "shift_s.PCA", "gain.TA"]   # factors of the sweep's language
     seed = 1
     max_evaluations = 300
@@ -46,10 +48,12 @@ from pathlib import Path
 from ..exceptions import InputError
 
 TOP_KEYS = ("description", "config", "channels", "span_s", "parameters", "seed", "max_evaluations", "population",
-            "sigma0", "tolerance", "bounds", "start", "weights", "score")  # fmt: skip
+            "sigma0", "tolerance", "bounds", "start", "weights", "score", "pitch_range_Hz")  # fmt: skip
 WEIGHTS = {"timing": 1.0, "f0": 1.0, "intensity": 1.0, "level": 1.0, "voicing": 1.0, "spectrum": 0.5}
 DEFAULTS = {"seed": 1, "max_evaluations": 300, "population": 0, "sigma0": 0.2, "tolerance": 0.002}
 SCORE_DEFAULTS = {"transition_s": 0.05, "IA": 0.5}
+#: the pitch floor and ceiling that FIT.toml's pitch_range_Hz may give (Hz)
+PITCH_LIMITS_HZ = (30.0, 1500.0)
 #: the EMG fit's default parameters: the lung pressure's level and ramp (its slope), the unrecorded
 #: IA's hold level, and
 #: each recorded muscle's delay and gain (added per recorded muscle, see :func:`default_parameters`)
@@ -174,6 +178,13 @@ def load(path) -> dict:
             and 0 <= span[0] < span[1]):
         raise InputError(f"{origin}: span_s = {span!r}: give [start, end] in s, 0 <= start < end")
     fit["span_s"] = None if span is None else [float(span[0]), float(span[1])]
+    pr = raw.get("pitch_range_Hz")
+    if pr is not None and not (isinstance(pr, list) and len(pr) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pr)
+            and PITCH_LIMITS_HZ[0] <= pr[0] and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
+        raise InputError(f"{origin}: pitch_range_Hz = {pr!r}: give [floor, ceiling] in Hz, "
+                         f"{PITCH_LIMITS_HZ[0]:g} <= floor, ceiling >= 2 x floor, ceiling <= {PITCH_LIMITS_HZ[1]:g}")
+    fit["pitch_range_Hz"] = None if pr is None else [float(pr[0]), float(pr[1])]
     params = raw.get("parameters")
     if params is not None:
         if not isinstance(params, list) or not all(isinstance(p, str) for p in params):

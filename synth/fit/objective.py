@@ -1,8 +1,9 @@
 """The fit's objective, built from ``synth compare``'s measures (synth.measures.compare).
 
 Each evaluation simulates the run, analyses its radiated pressure with compare's Praat analysis
-(:func:`synth.measures.compare.analyse`, the same time step and pitch range) and measures it against
-the target with :func:`synth.measures.compare.compare_sides` with the re-alignment OFF (lag 0):
+(:func:`synth.measures.compare.analyse`, the same time step; the pitch range of FIT.toml's
+``pitch_range_Hz``, default compare's 60-600 Hz, for the target and every simulation alike) and
+measures it against the target with :func:`synth.measures.compare.compare_sides` with the re-alignment OFF (lag 0):
 the simulation is on the target's clock (an EMG's times are the recording's, and a delay must not
 be absorbed by a shift; without EMG the gesture times are themselves fitted).
 
@@ -77,6 +78,12 @@ def load_target(path, span_s=None):
             raise InputError(f"{name}: span_s = [{a:g}, {b:g}]: outside the recording (0 to {x.size / sr:.3f} s)")
         x = x[int(round(a * sr)):int(round(b * sr))]
     return x, sr, name, absolute
+
+
+def pitch_kwargs(problem: dict) -> dict:
+    """compare.analyse's pitch range for the simulated side: the target's (problem["pitch_range_Hz"])."""
+    r = problem.get("pitch_range_Hz")
+    return {} if r is None else {"pitch_floor_Hz": r[0], "pitch_ceiling_Hz": r[1]}
 
 
 def floor_mask(side) -> np.ndarray:

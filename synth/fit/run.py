@@ -57,7 +57,7 @@ def evaluate(problem: dict, target, values: dict) -> dict:
 
     try:
         res = simulate(problem, values)
-        sim = compare.analyse(res["p_out_Pa"], res.sr_Hz, "simulated")
+        sim = compare.analyse(res["p_out_Pa"], res.sr_Hz, "simulated", **obj.pitch_kwargs(problem))
         t = obj.terms(obj.measures(sim, target), sim, target, absolute=problem["absolute"])
         return {**t, "objective": obj.total(t, problem["weights"]), "status": "ok"}
     except SynthError as exc:
@@ -193,7 +193,8 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
         raise InputError(f"{fit['origin']}: span_s cuts a recording fitted without EMG; with --emg the target and "
                          f"the EMG share one clock, so give the whole target")  # fmt: skip
     x, sr, name, absolute = obj.load_target(target, fit["span_s"])
-    rec = compare.analyse(x, sr, name)
+    pitch_range_Hz = fit["pitch_range_Hz"] or [compare.PITCH_FLOOR_HZ, compare.PITCH_CEILING_HZ]
+    rec = compare.analyse(x, sr, name, pitch_floor_Hz=pitch_range_Hz[0], pitch_ceiling_Hz=pitch_range_Hz[1])
     if not rec.voiced_intervals_s:
         raise InputError(f"{target}: no voicing in the target (Praat finds no voiced stretch of at least "
                          f"{compare.MIN_VOICED_S * 1e3:.0f} ms); nothing to fit")  # fmt: skip
@@ -201,6 +202,7 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
         problem, params, base_sc = _emg_problem(fit, emg, rec, absolute)
     else:
         problem, params, base_sc = _score_problem(fit, rec, absolute, x.size / sr)
+    problem["pitch_range_Hz"] = pitch_range_Hz
     client_box = _client(workers, scheduler)
     starter = threading.Thread(target=client_box.start, daemon=True)  # Dask starts while OUT is set up
     starter.start()
@@ -378,7 +380,7 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     with np.load(best_dir / "signals.npz") as d:
         x = np.asarray(d["p_out_Pa"], dtype=np.float64)
         sr = float(round(1.0 / (d["t_s"][1] - d["t_s"][0])))
-    sim = compare.analyse(x, sr, str(best_dir))
+    sim = compare.analyse(x, sr, str(best_dir), **obj.pitch_kwargs(problem))
     m = obj.measures(sim, rec)
     t = obj.terms(m, sim, rec, absolute=problem["absolute"])
     total = obj.total(t, problem["weights"])
@@ -399,6 +401,7 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
         "kind": problem["kind"],
         "config": fit["origin"],
         "absolute_level": problem["absolute"],
+        "pitch_range_Hz": problem["pitch_range_Hz"],
         "parameters": {p["name"]: {"value": values[p["name"]], "start": p["start"], "bounds": [p["low"], p["high"]],
                                    "uncertainty": float(stds_u[i] * (hi[i] - lo[i]))}
                        for i, p in enumerate(params)},  # fmt: skip
