@@ -118,13 +118,9 @@ def _read_log(path: Path, cols: list) -> dict:
 
 
 def _write_log(path: Path, cols: list, rows: dict) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for k in sorted(rows):
-            w.writerow([rows[k].get(c, "") for c in cols])
-    os.replace(tmp, path)
+    from ..results.io import write_csv_table
+
+    write_csv_table(path, cols, rows)
 
 
 def _sha256(path: Path) -> str:
@@ -230,20 +226,11 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
     from ..engine.progress import Progress
     from ..results.io import write_json
 
-    partial = out.with_name(out.name + ".partial")
+    from ..results.io import resumable_partial
+
     digest = _digest(fit, problem, params, target, emg)
+    partial = resumable_partial(out, "fit_state.json", lambda d: d["digest"] == digest)  # resume only the same fit
     stamp = partial / "fit_state.json"
-    if partial.exists():  # resume only the same fit
-        try:
-            same = json.loads(stamp.read_text(encoding="utf-8"))["digest"] == digest
-        except (OSError, ValueError, KeyError):
-            same = False
-        if not same:
-            shutil.rmtree(partial)
-    try:
-        partial.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"output folder {partial}: cannot create ({exc.strerror})") from None
     write_json(stamp, {"digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
     cols = columns(params)
     log_path = partial / "evaluations.csv"

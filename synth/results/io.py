@@ -178,6 +178,39 @@ def _inside(filename, folder: Path) -> str | None:
         return None
 
 
+def write_csv_table(path: Path, cols, rows: dict) -> None:
+    """``rows`` (a dict of row dicts keyed by a sortable id) as CSV at ``path``, in key order,
+    through a temporary file renamed into place (a sweep's results.csv, a fit's log)."""
+    import csv
+
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for k in sorted(rows):
+            w.writerow([rows[k].get(c, "") for c in cols])
+    os.replace(tmp, path)
+
+
+def resumable_partial(out: Path, stamp: str, same) -> Path:
+    """``OUT.partial``, the folder a resumable command (a map, a fit) builds OUT in: kept if its
+    ``stamp`` file (JSON) satisfies ``same(stamp_dict)`` (the same work started again), removed
+    otherwise, and created if missing.  An InputError if it cannot be created."""
+    partial = out.with_name(out.name + ".partial")
+    if partial.exists():  # resume only the same work
+        try:
+            ok = same(json.loads((partial / stamp).read_text(encoding="utf-8")))
+        except (OSError, ValueError, KeyError):
+            ok = False
+        if not ok:
+            shutil.rmtree(partial)
+    try:
+        partial.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"output folder {partial}: cannot create ({exc.strerror})") from None
+    return partial
+
+
 def write_json(path: Path, obj) -> None:
     with open(path, "w", encoding="utf-8") as f:
         json.dump(obj, f, indent=2, sort_keys=False, default=_jsonable)

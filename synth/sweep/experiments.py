@@ -406,13 +406,10 @@ def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo
 
 
 def _write_table(table: Path, cols, rows: dict) -> None:
-    tmp = table.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for rid in sorted(rows):
-            w.writerow([rows[rid].get(c, "") for c in cols])
-    os.replace(tmp, table)
+    """results.csv: every run in run order (:func:`synth.results.io.write_csv_table`)."""
+    from ..results.io import write_csv_table
+
+    write_csv_table(table, cols, rows)
 
 
 class _client:

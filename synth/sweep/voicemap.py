@@ -144,22 +144,11 @@ def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str |
     if out.exists() and any(out.iterdir()):
         if not force:
             raise InputError(f"output folder {out} exists; pass --force to replace it")
-    partial = out.with_name(out.name + ".partial")
-    stamp = partial / "map.json"
-    record = {"settings": settings, "provenance": provenance({"command": "map", **settings}, seed=settings["seed"])}
-    if partial.exists():  # resume only the same map
-        import json
+    from ..results.io import resumable_partial
 
-        try:
-            same = json.loads(stamp.read_text())["settings"] == settings
-        except (OSError, ValueError, KeyError):
-            same = False
-        if not same:
-            shutil.rmtree(partial)
-    try:
-        partial.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"output folder {partial}: cannot create ({exc.strerror})") from None
+    record = {"settings": settings, "provenance": provenance({"command": "map", **settings}, seed=settings["seed"])}
+    partial = resumable_partial(out, "map.json", lambda d: d["settings"] == settings)  # resume only the same map
+    stamp = partial / "map.json"
     write_json(stamp, record)
     exp = _write_inputs(settings, partial)
     res = experiments.run_sweep(exp, partial / "sweep", workers=workers, scheduler=scheduler, force=True,
