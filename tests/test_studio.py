@@ -134,6 +134,44 @@ def test_the_recorder_writes_the_slider_steps_as_breakpoints():
     assert cfg["lungs"]["pressure_Pa"][-1] == [pytest.approx(0.02), 900.0]
 
 
+def test_a_snapshot_of_the_live_synthesizer_continues_exactly():
+    """The server's rollback: restoring a snapshot and stepping again gives the same samples, and
+    a new input applied there gives what an uninterrupted larynx given it there gives."""
+    s = live.LiveSynth()
+    for _ in range(10):
+        s.step()
+    snap = s.snapshot()
+    first = [s.step()["audio"] for _ in range(3)]
+    s.set_levels({"CT": 0.3})
+    s.step()
+    s.restore(snap)
+    again = [s.step()["audio"] for _ in range(3)]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    s.restore(s.snapshot())
+    s.set_levels({"CT": 0.3})
+    other = live.LiveSynth()
+    for _ in range(13):
+        other.step()
+    other.set_levels({"CT": 0.3})
+    assert np.array_equal(s.step()["audio"], other.step()["audio"])
+    assert s.samples == other.samples and s.levels == other.levels
+
+
+def test_the_recorder_forgets_the_blocks_computed_again():
+    settings = {"vowel": "i", "p_lung_Pa": 800.0, "levels": dict(live.MODAL)}
+    rec = live.Recorder(settings, t0_s=1.0)
+    rec.block(1.0, settings["levels"], 800.0, 0.02)
+    rec.block(1.02, {**settings["levels"], "CT": 0.4}, 800.0, 0.02)
+    rec.truncate(1.02)  # the server rolled back to 1.02 s and computes it again with CT 0.3
+    rec.block(1.02, {**settings["levels"], "CT": 0.3}, 800.0, 0.02)
+    assert rec.config()["activation"]["CT"] == [[0.0, 0.1], [pytest.approx(0.02 - 2.5e-4), 0.1], [pytest.approx(0.02), 0.3]]
+    rec.truncate(0.99)  # ... to before the recording started: its first value is what was then held
+    rec.block(0.99, {**settings["levels"], "CT": 0.2}, 800.0, 0.02)
+    rec.block(1.01, {**settings["levels"], "CT": 0.2}, 800.0, 0.02)
+    cfg = rec.config()
+    assert cfg["activation"]["CT"] == 0.2 and cfg["duration_s"] == pytest.approx(0.03)
+
+
 # --- the API -----------------------------------------------------------------------------------------
 def test_health(server):
     status, ctype, body = request(server["base"], "/api/health")

@@ -218,6 +218,16 @@ class NoiseSource:
         y, self.zi = filters.sosfilt(self.sos, self.rng.standard_normal(n), self.zi)
         return y * self.gain
 
+    def snapshot(self) -> tuple:
+        """The streams' state (the generator's, the filter's, the delayed stream's); :meth:`restore`
+        draws the same samples again from it."""
+        return self.rng.bit_generator.state, self.zi.copy(), self.history  # history is replaced, never written
+
+    def restore(self, snap: tuple) -> None:
+        state, zi, self.history = snap
+        self.rng.bit_generator.state = state
+        self.zi = zi.copy()
+
     def draw(self, n: int) -> np.ndarray:
         """(2, n): the glottal stream and the constriction stream."""
         out = np.empty((2, n))
@@ -345,6 +355,19 @@ class KernelState:
         c[SK.Q_LIPNOISE] = 1.0 if (sup.n_kin == 0 and narrow_last and tp.kinetic_losses) else 0.0
         self.const = c
         self.no_table = np.zeros((1, 1))
+
+    def snapshot(self) -> tuple:
+        """Copies of everything the kernel writes (the glottis state, every array of the two tubes,
+        the memory); :meth:`restore` puts them back in place (the same arrays, so the tuples the
+        kernel is called with stay valid), and may be called with one snapshot again and again."""
+        copy = lambda t: tuple(a.copy() if isinstance(a, np.ndarray) else a for a in t)  # noqa: E731
+        return self.gstate.copy(), copy(self.sup), copy(self.sub), self.mem.copy()
+
+    def restore(self, snap: tuple) -> None:
+        gstate, sup, sub, mem = snap
+        for dst, src in ((self.gstate, gstate), (self.mem, mem), *zip(self.sup, sup), *zip(self.sub, sub)):
+            if isinstance(dst, np.ndarray):
+                np.copyto(dst, src)
 
     def run(self, i0: int, n: int, drive: np.ndarray, drive_t0_s: float, drive_rate_Hz: float, noise: np.ndarray,
             out: np.ndarray, sup_table: np.ndarray | None = None):
@@ -499,6 +522,20 @@ class Engine:
         self.i0 = i1
         self.blocks += 1
         return n
+
+    def snapshot(self) -> tuple:
+        """The state a block starts from (kernel, noise, posture, counters, inputs), for a live
+        client that may compute the blocks from here again (synth.studio): :meth:`restore`
+        continues exactly as from here.  Not for a pipelined run (its prepared block is ahead)."""
+        return (self.kernel.snapshot(), self.noise.snapshot(), self.posture_state.copy(), self.blocks, self.i0,
+                self.activation, self.lung_pressure_Pa, self.failed, dict(self.timing))  # fmt: skip
+
+    def restore(self, snap: tuple) -> None:
+        kernel, noise, posture_state, self.blocks, self.i0, self.activation, self.lung_pressure_Pa, self.failed, timing = snap
+        self.kernel.restore(kernel)
+        self.noise.restore(noise)
+        self.posture_state = posture_state.copy()
+        self.timing = dict(timing)
 
     def summary(self) -> dict:
         """Timing, and with ``keep_posture`` the posture state decimated to 1 kHz."""

@@ -94,6 +94,13 @@ class _LiveSink:
         self.activation = np.zeros(5)
         self.posture = np.zeros(3)
 
+    def snapshot(self) -> tuple:
+        return self.ring.copy(), self.filled, self.block, self.activation, self.posture  # the last three are replaced, never written
+
+    def restore(self, snap: tuple) -> None:
+        ring, self.filled, self.block, self.activation, self.posture = snap
+        np.copyto(self.ring, ring)
+
     def write(self, i0: int, t_s: np.ndarray, out: np.ndarray) -> None:
         n = t_s.size
         self.block = {k: out[r, :n].copy() for k, r in self.ROWS.items()}
@@ -187,6 +194,8 @@ class LiveSynth:
         self.table_end_s = 0.0
         self.sink = _LiveSink(self.sr)
         self.blocks = 0
+        #: the version of each input the engine holds (the server's numbering: see ``stream``)
+        self.applied = {"levels": 0, "p_lung_Pa": 0, "vowel": 0, "table": 0}
         #: F0, SPL, traces and the top view come with every views_every-th block (60 ms)
         self.views_every = max(1, int(round(0.06 / block_s)))
         self._new_engine(None)
@@ -223,6 +232,23 @@ class LiveSynth:
     @property
     def playing_table(self) -> bool:
         return self.table is not None and self.engine.t_s < self.table_end_s
+
+    # --- rollback (the server's speculative queue) ------------------------------------------------
+    def snapshot(self) -> tuple:
+        """Everything a block changes (the engine's posture, kernel and noise states, the views'
+        ring, the counters, the held inputs and what is applied of them): :meth:`restore` of it
+        continues exactly as from here, as often as it is called.  The engine itself is kept by
+        reference (a vowel change makes a new one; the old one is not stepped again)."""
+        return (self.engine, self.engine.snapshot(), self.sink.snapshot(), self.samples, self.blocks, dict(self.levels),
+                self.p_lung_Pa, self.vowel, self.table, self.table_end_s, self.model, dict(self.applied))  # fmt: skip
+
+    def restore(self, snap: tuple) -> None:
+        """Back to a :meth:`snapshot`."""
+        (self.engine, engine, sink, self.samples, self.blocks, levels, self.p_lung_Pa, self.vowel, self.table,
+         self.table_end_s, self.model, applied) = snap  # fmt: skip
+        self.engine.restore(engine)
+        self.sink.restore(sink)
+        self.levels, self.applied = dict(levels), dict(applied)
 
     def restart(self) -> None:
         """A fresh larynx (from the cadaveric posture) with the held inputs: after a block that
@@ -345,16 +371,38 @@ class Recorder:
         self.tracks = {m: [[0.0, float(settings["levels"][m])]] for m in posture.MUSCLES}
         self.lungs = [[0.0, float(settings["p_lung_Pa"])]]
         self.t_end = 0.0
+        self.closed_s = math.inf
 
     def block(self, t_s: float, levels: dict, p_lung_Pa: float, n_s: float) -> None:
         """The inputs held over the block starting at t_s (session clock) for n_s seconds."""
         t = round(t_s - self.t0, 9)
+        if t >= self.closed_s:
+            return
         for m in posture.MUSCLES:
             self._point(self.tracks[m], t, float(levels[m]))
         self._point(self.lungs, t, float(p_lung_Pa))
         self.t_end = max(self.t_end, t + n_s)
 
+    def close(self, t_s: float) -> None:
+        """The recording ends at t_s (session clock): what came after is forgotten, and so is any
+        block that comes still."""
+        self.truncate(t_s)
+        self.closed_s = round(t_s - self.t0, 9)
+        self.t_end = max(self.closed_s, 0.0)  # the blocks before the first recorded one held the first inputs
+
+    def truncate(self, t_s: float) -> None:
+        """Forget the blocks from t_s (session clock) on: the server computes them again (with a
+        newer input) and records them again."""
+        t = round(t_s - self.t0, 9)
+        for tr in [*self.tracks.values(), self.lungs]:
+            while len(tr) > 1 and tr[-1][0] > t - 0.5 * self.dt:
+                tr.pop()
+        self.t_end = min(self.t_end, max(t, 0.0))
+
     def _point(self, track: list, t: float, v: float) -> None:
+        if t < 0.0:  # a block from before the recording started, computed again: what the recording starts with
+            track[0][1] = v
+            return
         if v == track[-1][1]:
             return
         if t - self.dt > track[-1][0]:
