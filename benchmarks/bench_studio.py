@@ -124,7 +124,8 @@ def main(argv=None) -> dict:
                     next_sample += 10.0
                 page.wait_for_timeout(args.move_every * 1000)
             end = page.evaluate("({u: studio.underruns, s: studio.starvedFrames, lat: studio.latencies_ms,"
-                                " comp: studio.blocks.map(b => b.compute_ms), played: studio.played})")
+                                " comp: studio.blocks.map(b => b.compute_ms), played: studio.played,"
+                                " late: studio.lateBlocks, replaced: studio.replacedSamples, stale: studio.staleBlocks})")
             browser.close()
         rss_end = rss_MB(server.pid)
         cpu_share = (cpu_s(server.pid) - base["cpu_s"]) / (time.monotonic() - base["t"]) if base else float("nan")
@@ -144,6 +145,9 @@ def main(argv=None) -> dict:
         "underruns_after_warmup": end["u"] - base["u"],
         "underruns_total": end["u"],
         "starved_ms_after_warmup": 1000.0 * (end["s"] - base["s"]) / 44100,
+        "late_replacements": end["late"],
+        "stale_blocks_played": end["stale"],
+        "replaced_s_per_move": end["replaced"] / 44100 / max(1, len(end["lat"])),
         "server_rss_MB": {"after_warmup": base["rss_MB"], "end": rss_end, "growth": rss_end - base["rss_MB"],
                           "max": max(s["rss_MB"] for s in samples)},
         "server_cpu_share_of_one_core": cpu_share,

@@ -296,6 +296,56 @@ def test_clients_have_their_own_larynx_and_the_server_serves_the_others(server):
         assert tomllib.loads(msg["text"])["activation"]["PCA"] == 1.0
 
 
+def _block(m):
+    import struct
+
+    hl = struct.unpack("<I", m[:4])[0]
+    off = 4 + hl + (-(4 + hl)) % 4
+    return json.loads(m[4:4 + hl]), np.frombuffer(m[off:], "<f4")
+
+
+def test_a_move_replaces_the_queued_blocks_from_just_past_the_playback(server):
+    """The speculative queue: the server runs up to LEAD_MAX_S ahead of the playback; a move rolls
+    the larynx back to the first block MARGIN_S past it and sends the blocks from there again,
+    computed with the move, and they are what an uninterrupted larynx given the move there gives."""
+    from websockets.sync.client import connect
+
+    from synth.studio import server as srv
+
+    port = server["port"]
+    with connect(f"ws://127.0.0.1:{port}/ws", origin=f"http://127.0.0.1:{port}", open_timeout=30) as ws:
+        hello = _hello(ws)
+        assert hello["margin_s"] == srv.MARGIN_S and hello["lead_max_s"] == srv.LEAD_MAX_S
+        sr, n_block = hello["sample_rate_Hz"], int(round(live.BLOCK_S * hello["sample_rate_Hz"]))
+        blocks, end = [], 0
+        played = 2 * n_block  # the page has played two blocks, and goes on playing
+        ws.send(json.dumps({"type": "played", "samples": played}))
+        while end < played + srv.LEAD_MAX_S * sr:  # the queue fills up to the deepest lead
+            info, audio = _block(ws.recv(timeout=30))
+            assert info["i0"] == end and info["seq"] == 0
+            blocks.append(audio)
+            end += info["n"]
+        played = 4 * n_block
+        ws.send(json.dumps({"type": "played", "samples": played}))
+        ws.send(json.dumps({"type": "set", "seq": 1, "levels": {"CT": 0.3}}))
+        t_sent = time.monotonic()
+        while True:
+            info, audio = _block(ws.recv(timeout=30))
+            if info["seq"] == 1:
+                break
+            assert info["i0"] == end  # blocks computed before the move arrived: more of the queue
+            end += info["n"]
+        late_s = time.monotonic() - t_sent + srv.ROLLBACK_EVERY_S  # the server may have extrapolated this far
+        assert info["i0"] % n_block == 0 and info["i0"] < end  # a replacement, at a block boundary
+        assert played + srv.MARGIN_S * sr <= info["i0"] <= played + (srv.MARGIN_S + late_s) * sr + n_block
+    k = info["i0"] // n_block
+    other = live.LiveSynth()
+    kept = [other.step()["audio"] for _ in range(k)]
+    assert all(np.array_equal(a, b) for a, b in zip(kept, blocks))  # the stream up to there, unchanged
+    other.set_levels({"CT": 0.3})
+    assert np.array_equal(other.step()["audio"], audio)
+
+
 def test_an_emg_upload_goes_through_the_cli_readers_and_is_removed(server, tmp_path, capsys):
     before = set(Path(tempfile.gettempdir()).glob("synth-studio-emg-*"))
     data = HIHIHI_EMG.read_bytes()
@@ -350,7 +400,7 @@ def _set(pg, key, value):
 
 
 def _received(pg, seconds):
-    return np.array(pg.evaluate(f"Array.from(studio.received.slice(-{int(seconds * 44100)}))"))
+    return np.array(pg.evaluate(f"Array.from(studio.lastReceived({int(seconds * 44100)}))"))
 
 
 def _praat_f0(x):
@@ -444,6 +494,53 @@ def test_an_emg_file_plays_and_moves_the_sliders(page):
 
 
 # --- the command ----------------------------------------------------------------------------------------
+def test_the_player_places_each_block_at_its_sample_of_the_stream(page):
+    """The worklet's stream, run in the page (its AudioWorkletProcessor stubbed): a block is
+    written at its samples of the stream over what was queued there, a late one plays only its
+    rest, and an empty queue is one underrun however long it lasts."""
+    src = (ROOT / "synth" / "studio" / "static" / "worklet.js").read_text()
+    res = page.evaluate("""(src) => {
+      class AudioWorkletProcessor { constructor() { this.port = {postMessage: () => {}}; } }
+      let Player = null;
+      const registerProcessor = (name, cls) => { Player = cls; };
+      new Function("AudioWorkletProcessor", "registerProcessor", "currentFrame", "currentTime", src)(
+        AudioWorkletProcessor, registerProcessor, 0, 0);
+      const p = new Player({processorOptions: {prebuffer: 1}});
+      const block = (i0, n, v, seq) => p.place({samples: new Float32Array(n).fill(v), i0, seq});
+      const played = [];
+      const run = (quanta) => { for (let q = 0; q < quanta; q++) { const o = new Float32Array(128);
+        p.process([], [[o]]); played.push(...o); } };
+      block(0, 300, 1, 0); block(300, 300, 2, 0);
+      run(1);
+      block(400, 200, 3, 1);          // replaces 400..599 (in the second block)
+      run(3);                           // plays to 512
+      block(450, 200, 4, 2);          // late: 450..511 played already
+      run(2);                           // to 768: 650..767 starve
+      block(768, 128, 5, 3); run(2);   // 768..895, then starve again
+      const first = {played: played.splice(0), underruns: p.underruns, late: p.late, replaced: p.replaced,
+                     pos: p.pos, stale: p.stale};
+      const q = new Player({processorOptions: {prebuffer: 1}});
+      const seen = [];
+      q.port.postMessage = (msg) => { if (msg.type === "playing") seen.push(msg.seq); };
+      q.place({samples: new Float32Array(512).fill(1), i0: 0, seq: 0});
+      const o = new Float32Array(128); q.process([], [[o]]);
+      q.place({samples: new Float32Array(100).fill(2), i0: 200, seq: 1});  // 300..511 stay as they were
+      const rest = [];
+      for (let k = 0; k < 3; k++) { const o = new Float32Array(128); q.process([], [[o]]); rest.push(...o); }
+      return {first, rest, stale: q.stale, seen, underruns: q.underruns};
+    }""", src)
+    first = res["first"]
+    want = np.concatenate([np.full(300, 1.0), np.full(100, 2.0), np.full(112, 3.0), np.full(138, 4.0),
+                           np.zeros(118), np.full(128, 5.0), np.zeros(128)])  # fmt: skip
+    assert np.array_equal(np.array(first["played"]), want)
+    assert first["underruns"] == 2 and first["late"] == 1 and first["pos"] == 896 and first["stale"] == 0
+    assert first["replaced"] == 200 + 88  # 400..599 of the second block, then 512..599 of the third
+    # a replacement that does not reach the end of the queue: the older samples after it play on,
+    # and count as stale (one block of them), after the newer input's first sample was reported
+    assert np.array_equal(np.array(res["rest"]), np.concatenate([np.full(72, 1.0), np.full(100, 2.0), np.full(212, 1.0)]))
+    assert res["stale"] == 1 and res["seen"] == [1] and res["underruns"] == 0
+
+
 def test_a_bad_port_is_one_line_and_status_2(capsys, server):
     assert cli_line(capsys, "studio", "--no-browser", "--port", "70000") == \
         "synth: error: --port 70000: expected a TCP port, 1..65535"  # fmt: skip

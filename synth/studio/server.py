@@ -49,9 +49,22 @@ MAX_UPLOAD_BYTES = 32 * 1024 * 1024
 MAX_API_DURATION_S = 60.0
 #: live clients at once (each costs a share of a core)
 MAX_CLIENTS = 4
-#: how far the server synthesizes ahead of what the page reports played (s): the queue that
-#: absorbs the server's jitter, and most of the transport latency
-LEAD_S = 0.06
+#: The stream is speculative.  The server synthesizes up to LEAD_MAX_S ahead of what the page
+#: reports played, a queue deep enough to absorb the jitter of a shared machine (a stall of the
+#: server, of the browser's main thread or of its audio thread), and keeps the larynx's state at
+#: the start of every block in that queue.  A new input rolls the larynx back to the first block
+#: that starts at least MARGIN_S past the playback, and the blocks from there are computed again
+#: with it and sent; the page's player writes them over the queued samples.  So the
+#: transport latency is MARGIN_S and a block, not the queue: the queue costs latency nothing, and
+#: a late replacement costs no underrun (the old samples play until it comes).  After a rollback
+#: the lead starts again from LEAD_MIN_S and grows by LEAD_GROWTH seconds per second, so a slider
+#: dragged continuously costs the server (1 + LEAD_GROWTH) times the realtime synthesis, not a
+#: deep queue per event; rollbacks come at most every ROLLBACK_EVERY_S (later inputs wait).
+MARGIN_S = 0.04
+LEAD_MIN_S = 0.08
+LEAD_MAX_S = 0.4
+LEAD_GROWTH = 1.0
+ROLLBACK_EVERY_S = 0.03
 #: between two reports of the page's playback the server assumes it goes on at the audio rate, for
 #: at most this long (s): a page that stops playing (a suspended tab) stops the stream soon after
 EXTRAPOLATE_S = 0.1
@@ -130,8 +143,6 @@ async def read_body(request, limit: int) -> bytes:
 
 def refuse_paths(raw: dict, origin: str = "") -> None:
     """The studio serves no files: an area function must be a preset, not a CSV path."""
-    import tract
-
     where = f"{origin}: " if origin else ""
 
     def check(name, key):
@@ -246,7 +257,7 @@ def _static_files() -> dict:
     return {n: (root / n).read_bytes() for n in STATIC}
 
 
-def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), lead_s: float = LEAD_S):
+def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=()):
     from starlette.applications import Starlette
     from starlette.responses import JSONResponse, Response
     from starlette.routing import Route, WebSocketRoute
@@ -325,7 +336,7 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), lead_
                              "log": res["log"], "trace": _trace_table(act)})  # fmt: skip
 
     async def ws_endpoint(websocket):
-        await stream(websocket, studio, lead_s)
+        await stream(websocket, studio)
 
     routes = [
         Route("/", index),
@@ -340,18 +351,20 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), lead_
     return GuardMiddleware(app, allowed_hosts(host, port, allow_hosts))
 
 
-async def stream(ws, studio: Studio, lead_s: float = LEAD_S) -> None:
+async def stream(ws, studio: Studio) -> None:
     """One live client.  The page sends JSON messages:
 
     - {"type": "set", "seq": N, "levels": {...}, "p_lung_Pa": P, "vowel": V} (any of the three):
-      held from the next block on; the blocks carry the last seq number they were computed with;
-    - {"type": "played", "samples": N}: samples the page's audio output has consumed; the
-      server stays lead_s ahead of it (no more; between reports it assumes the playback goes on at
-      the audio rate), so the queue, hence the latency, is bounded;
+      held from the first block that starts MARGIN_S past the playback (the queued blocks from
+      there are computed again); the blocks carry the last seq number they were computed with;
+    - {"type": "played", "samples": N}: the stream's sample the page's audio output plays next;
+      the server stays up to LEAD_MAX_S ahead of it (between reports it assumes the playback goes
+      on at the audio rate), so the queue is bounded;
     - {"type": "save"}, {"type": "record", "on": true|false}, {"type": "play_emg", "token": T}.
 
-    The server sends binary blocks (:func:`pack`: a header with the block's F0, SPL, traces, the
-    activations in effect, the folds' top view, the seq number) and JSON messages (types hello,
+    The server sends binary blocks (:func:`pack`: a header with the block's first sample i0 in
+    the stream, F0, SPL, traces, the activations in effect, the folds' top view, the seq number;
+    a block whose i0 is before the end of what was sent is written over the stream from i0) and JSON messages (types hello,
     toml and error: a bad input gets the configuration's one-line message and changes nothing).
     """
     import anyio
@@ -375,28 +388,35 @@ async def stream(ws, studio: Studio, lead_s: float = LEAD_S) -> None:
         await ws.accept()
         synth_ = await anyio.to_thread.run_sync(live.LiveSynth)
         sr = synth_.sr
-        st = {"seq": 0, "played": 0, "played_at": 0.0, "produced": 0, "pending": {}, "recorder": None, "table": None}
-        wake = asyncio.Event()
-        await ws.send_json({"type": "hello", "sample_rate_Hz": sr, "block_s": synth_.block_s, "lead_s": lead_s,
-                            "settings": synth_.settings(), "full_scale_Pa": live.FULL_SCALE_PA,
+        st = {"seq": 0, "played": 0, "played_at": 0.0, "produced": 0, "recorder": None, "ver": 0,
+              "want": {"levels": None, "p_lung_Pa": None, "vowel": None, "table": None},
+              "snaps": [], "rollback": False, "rolled_at": time.monotonic()}  # fmt: skip
+        loop = asyncio.get_running_loop()
+        cond, stop = threading.Condition(), threading.Event()
+        outbox = asyncio.Queue()  # blocks (and the synthesis thread's messages) to send: at most the lead's worth
+        await ws.send_json({"type": "hello", "sample_rate_Hz": sr, "block_s": synth_.block_s, "margin_s": MARGIN_S,
+                            "lead_max_s": LEAD_MAX_S, "settings": synth_.settings(), "full_scale_Pa": live.FULL_SCALE_PA,
                             "max_p_lung_Pa": live.MAX_P_LUNG_PA,
                             "vowels": [v for v in tract.available() if "_" not in v],
                             "view": synth_.view()})  # fmt: skip
 
+        def apply_wanted() -> None:
+            """The inputs the page wants that the larynx does not hold yet (each input has a
+            version; a rolled-back larynx holds older ones, and gets them again)."""
+            want, done = st["want"], synth_.applied
+            for key, setter in (("levels", synth_.set_levels), ("p_lung_Pa", synth_.set_lung_pressure),
+                                ("vowel", synth_.set_vowel), ("table", synth_.play_table)):  # fmt: skip
+                w = want[key]
+                if w is not None and w[0] > done[key]:
+                    setter(w[1])
+                    done[key] = w[0]
+
         def apply_and_step():
             c0 = time.perf_counter()
             seq = st["seq"]  # read before the inputs: a block never claims a newer seq than it used
-            p = st["pending"]
-            st["pending"] = {}
-            if "levels" in p:
-                synth_.set_levels(p["levels"])
-            if "p_lung_Pa" in p:
-                synth_.set_lung_pressure(p["p_lung_Pa"])
-            if "vowel" in p:
-                synth_.set_vowel(p["vowel"])
-            if st["table"] is not None:
-                synth_.play_table(st["table"])
-                st["table"] = None
+            i0 = st["produced"]
+            st["snaps"].append((i0, synth_.snapshot()))  # the state this block starts from
+            apply_wanted()
             settings = synth_.settings()
             r = synth_.step()
             rec = st["recorder"]
@@ -404,33 +424,96 @@ async def stream(ws, studio: Studio, lead_s: float = LEAD_S) -> None:
                 levels = r["info"]["activation"] if synth_.playing_table or r["info"]["playing_file"] else settings["levels"]
                 rec.block(synth_.samples / sr - r["info"]["n"] / sr, levels, settings["p_lung_Pa"], r["info"]["n"] / sr)
             r["info"]["seq"] = seq
-            r["info"]["i0"] = st["produced"]
+            r["info"]["i0"] = i0
             r["info"]["compute_ms"] = round((time.perf_counter() - c0) * 1e3, 2)
-            return r
+            return r, pack(r["info"], r["audio"])
+
+        def played_now() -> float:
+            """The stream's sample the page plays now (estimated): its last report, carried on at
+            the audio rate since it came (for at most EXTRAPOLATE_S, so a page that stops playing
+            stops the stream soon after)."""
+            since = min(time.monotonic() - st["played_at"], EXTRAPOLATE_S) if st["played"] else 0.0
+            return st["played"] + since * sr
 
         def ahead_s() -> float:
-            """How far the synthesis is ahead of the page's playback (s): the last report of the
-            samples played, carried on at the audio rate since it came (at most EXTRAPOLATE_S), so
-            a report that arrives late does not stall the stream."""
-            since = min(time.monotonic() - st["played_at"], EXTRAPOLATE_S) if st["played"] else 0.0
-            return (st["produced"] - st["played"]) / sr - since
+            """How far the synthesis is ahead of the page's playback (s)."""
+            return (st["produced"] - played_now()) / sr
 
-        async def producer():
+        def lead_s() -> float:
+            return min(LEAD_MAX_S, LEAD_MIN_S + LEAD_GROWTH * (time.monotonic() - st["rolled_at"]))
+
+        def rollback() -> None:
+            """Back to the first kept block start MARGIN_S or more past the playback, if the
+            stream has gone past it (else the new input simply comes with the next block)."""
+            st["rollback"] = False
+            st["rolled_at"] = time.monotonic()
+            target = played_now() + MARGIN_S * sr
+            snaps = st["snaps"]
+            k = next((k for k, (i0, _) in enumerate(snaps) if i0 >= target), None)
+            if k is None or snaps[k][0] >= st["produced"]:
+                return
+            i0, snap = snaps[k]
+            synth_.restore(snap)
+            del snaps[k:]
+            st["produced"] = i0
+            if st["recorder"] is not None:
+                st["recorder"].truncate(synth_.samples / sr)
+
+        def prune() -> None:
+            """Forget the states of blocks that have been played."""
+            snaps, now = st["snaps"], played_now()
+            k = 0
+            while k + 1 < len(snaps) and snaps[k + 1][0] <= now:
+                k += 1
+            del snaps[:k]
+
+        def producer() -> None:
+            """The client's synthesis thread: a block whenever the lead needs one (the kernel and
+            the posture integration release the GIL, so the event loop answers meanwhile), a
+            rollback when a new input asks for one; each block is handed to the event loop's
+            sender.  It ends when ``stop`` is set."""
             while True:
-                while (lag := ahead_s() - lead_s) >= 0.0:
-                    wake.clear()
-                    try:
-                        await asyncio.wait_for(wake.wait(), min(lag + 0.002, 1.0))
-                    except asyncio.TimeoutError:
-                        pass
+                with cond:
+                    while True:
+                        if stop.is_set():
+                            return
+                        if st["rollback"]:
+                            wait = st["rolled_at"] + ROLLBACK_EVERY_S - time.monotonic()
+                            if wait <= 0.0:
+                                rollback()
+                                continue
+                        else:
+                            wait = ahead_s() - lead_s()
+                            if wait < 0.0:
+                                break
+                        cond.wait(min(wait + 0.002, 1.0))
                 try:
-                    r = await anyio.to_thread.run_sync(apply_and_step)
+                    r, data = apply_and_step()
                 except SynthError as exc:  # a diverged block: say so, and start a fresh larynx
-                    await ws.send_json({"type": "error", "message": message(exc) + "; the larynx starts afresh"})
-                    await anyio.to_thread.run_sync(synth_.restart)
+                    loop.call_soon_threadsafe(outbox.put_nowait, {"type": "error", "message": message(exc) + "; the larynx starts afresh"})
+                    synth_.restart()
+                    st["snaps"].clear()  # no way back past a fresh larynx
                     continue
+                except BaseException as exc:  # a fault of ours: the sender raises it, which ends the connection
+                    loop.call_soon_threadsafe(outbox.put_nowait, exc)
+                    return
                 st["produced"] += r["info"]["n"]
-                await ws.send_bytes(pack(r["info"], r["audio"]))
+                prune()
+                loop.call_soon_threadsafe(outbox.put_nowait, data)
+
+        def wake() -> None:
+            with cond:
+                cond.notify()
+
+        async def sender():
+            while True:
+                item = await outbox.get()
+                if isinstance(item, bytes):
+                    await ws.send_bytes(item)
+                elif isinstance(item, dict):
+                    await ws.send_json(item)
+                else:
+                    raise item
 
         async def receiver():
             while True:
@@ -454,57 +537,77 @@ async def stream(ws, studio: Studio, lead_s: float = LEAD_S) -> None:
                 except SynthError as exc:
                     await ws.send_json({"type": "error", "message": message(exc), "seq": msg.get("seq")})
 
+        def want(key: str, value) -> None:
+            st["ver"] += 1
+            st["want"][key] = (st["ver"], value)
+
         async def handle(msg):
             kind = msg.get("type")
             if kind == "played":
                 n = msg.get("samples")
                 if isinstance(n, (int, float)) and n >= st["played"]:
                     st["played"] = int(n)
-                    st["played_at"] = time.monotonic()
-                    wake.set()
+                    st["played_at"] = time.monotonic()  # (no wake: the producer's wait already counts the playback on)
             elif kind == "set":
-                p = dict(st["pending"])
+                new = {}
                 if "levels" in msg:
                     lv = msg["levels"]
                     if not isinstance(lv, dict):
                         raise InputError("activation: expected a table of muscles")
-                    merged = {**synth_.levels, **p.get("levels", {}), **{str(k).upper(): v for k, v in lv.items()}}
+                    w, t = st["want"]["levels"], st["want"]["table"]
+                    base = w[1] if w is not None and (t is None or w[0] > t[0]) else synth_.levels
+                    merged = {**base, **{str(k).upper(): v for k, v in lv.items()}}
                     live.check_inputs(levels=merged)
-                    p["levels"] = merged
+                    new["levels"] = merged
                 if "p_lung_Pa" in msg:
                     live.check_inputs(p_lung_Pa=msg["p_lung_Pa"])
-                    p["p_lung_Pa"] = msg["p_lung_Pa"]
+                    new["p_lung_Pa"] = msg["p_lung_Pa"]
                 if "vowel" in msg:
                     refuse_paths({"vowel": msg["vowel"]})
                     live.check_inputs(vowel=msg["vowel"])
-                    p["vowel"] = msg["vowel"]
-                st["pending"] = p
+                    new["vowel"] = msg["vowel"]
+                for key, value in new.items():  # all validated: a bad message changes nothing
+                    want(key, value)
                 if isinstance(msg.get("seq"), int):
                     st["seq"] = msg["seq"]
+                if new:
+                    st["rollback"] = True
+                    wake()
             elif kind == "save":
                 await ws.send_json({"type": "toml", "what": "save", "text": live.settings_toml(synth_.settings())})
             elif kind == "record":
+                # the recording runs from and to what the page plays (as an input would take effect),
+                # not from and to the head of the speculative queue
+                heard_s = min(synth_.samples, played_now() + MARGIN_S * sr) / sr
                 if msg.get("on"):
-                    st["recorder"] = live.Recorder(synth_.settings(), synth_.samples / sr)
+                    st["recorder"] = live.Recorder(synth_.settings(), heard_s)
                     await ws.send_json({"type": "recording", "on": True})
                 else:
                     rec, st["recorder"] = st["recorder"], None
                     if rec is None:
                         raise InputError("record: not recording")
+                    rec.close(heard_s)
                     await ws.send_json({"type": "toml", "what": "record", "text": rec.toml(sr)})
             elif kind == "play_emg":
                 with studio.lock:
                     act = studio.tables.get(msg.get("token"))
                 if act is None:
                     raise InputError("play_emg: unknown token (upload the file again)")
-                st["table"] = act
+                want("table", act)
+                st["rollback"] = True
+                wake()
             else:
                 raise InputError(f"message type {kind!r}: expected set, played, save, record or play_emg")
 
-        tasks = [asyncio.create_task(producer()), asyncio.create_task(receiver())]
+        thread = threading.Thread(target=producer, name="studio-synthesis", daemon=True)
+        thread.start()
+        tasks = [asyncio.create_task(sender()), asyncio.create_task(receiver())]
         try:
             await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)  # a disconnect ends both
         finally:
+            stop.set()
+            wake()
+            await anyio.to_thread.run_sync(thread.join, 10.0)
             for t in tasks:
                 t.cancel()
             for t in tasks:  # a closed connection ends a task with an error: that is the end, not a fault

@@ -5,13 +5,14 @@
 
 const MUSCLES = ["CT", "TA", "LCA", "PCA", "IA"];
 const SR = 44100;
-const KEEP_S = 12;  // seconds of received audio kept in window.studio.received
+const KEEP_S = 12;  // seconds of received audio kept (window.studio.lastReceived)
 
 const studio = window.studio = {
-  received: new Float32Array(KEEP_S * SR), receivedTotal: 0,
+  received: new Float32Array(KEEP_S * SR), receivedTotal: 0,  // a ring: stream sample i at i % length
+  lastReceived,        // (n) -> the last n samples of the stream received, replacements in place
   blocks: [],          // the last headers (without traces and views), newest last
   latencies_ms: [],    // slider event -> first sample computed with it played (see measureLatency)
-  underruns: 0, starvedFrames: 0, queuedSamples: 0, played: 0,
+  underruns: 0, starvedFrames: 0, queuedSamples: 0, played: 0, replacedSamples: 0, lateBlocks: 0, staleBlocks: 0,
   errors: [], toml: {}, connected: false, started: false,
 };
 
@@ -19,6 +20,7 @@ let ctx = null, node = null, ws = null, seq = 0;
 const pendingEvents = new Map();  // seq -> performance.now() of the slider event
 const f0hist = [];                // [t_s, f0, spl]
 let lastInfo = null, drawQueued = false, emgToken = null;
+const pendingViews = [];          // headers of the received blocks with views, not yet played
 
 function $(id) { return document.getElementById(id); }
 function status(text, isError) {
@@ -77,7 +79,10 @@ function download(name, text) {
 async function start() {
   $("start").disabled = true;
   try {
-    ctx = new AudioContext({sampleRate: SR, latencyHint: "interactive"});
+    // the output buffer: "interactive" (Chromium headless: 42 ms); ?latency=0 on the page's address
+    // asks for the smallest the device allows (11 ms there, at more risk of glitches on a busy machine)
+    const hint = new URLSearchParams(location.search).get("latency");
+    ctx = new AudioContext({sampleRate: SR, latencyHint: hint === null ? "interactive" : (isNaN(hint) ? hint : Number(hint))});
     await ctx.audioWorklet.addModule("/static/worklet.js");
     node = new AudioWorkletNode(ctx, "studio-player", {numberOfInputs: 0, outputChannelCount: [1],
                                                        processorOptions: {prebuffer: 1764}});
@@ -113,25 +118,52 @@ function onMessage(e) {
   const info = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, hlen)));
   const off = 4 + hlen + ((4 - ((4 + hlen) % 4)) % 4);
   const samples = new Float32Array(buf.slice(off));
-  node.port.postMessage({type: "block", samples, seq: info.seq});
-  keepReceived(new Float32Array(buf, off));
+  node.port.postMessage({type: "block", samples, seq: info.seq, i0: info.i0});
+  keepReceived(info.i0, new Float32Array(buf, off));
   const {traces, view, ...head} = info;
   studio.blocks.push(head);
   if (studio.blocks.length > 600) studio.blocks.splice(0, studio.blocks.length - 600);
-  if (view) {  // every few blocks: F0, SPL, the traces and the top view
-    f0hist.push([info.t_s, info.f0_Hz, info.spl_dB]);
-    if (f0hist.length > 300) f0hist.shift();
-    lastInfo = info;
-  }
-  if (info.playing_file) MUSCLES.forEach(m => { sliders[m].input.value = info.activation[m]; sliders[m].show(); });
-  if (view && !drawQueued) { drawQueued = true; requestAnimationFrame(draw); }
+  // the views wait for the sound: the server runs ahead of the playback, and a block computed
+  // again supersedes the views from its first sample on
+  while (pendingViews.length && pendingViews[pendingViews.length - 1].i0 >= info.i0) pendingViews.pop();
+  if (view || info.playing_file) pendingViews.push(info);
+  if (!drawQueued) { drawQueued = true; requestAnimationFrame(showPlayed); }
 }
 
-function keepReceived(x) {
+// Every frame while views wait: show the newest whose block the worklet has started playing.
+function showPlayed() {
+  drawQueued = false;
+  let k = -1;
+  while (k + 1 < pendingViews.length && pendingViews[k + 1].i0 <= studio.played) k++;
+  if (k >= 0) {
+    const shown = pendingViews.splice(0, k + 1);
+    const info = shown[shown.length - 1];
+    if (info.playing_file) MUSCLES.forEach(m => { sliders[m].input.value = info.activation[m]; sliders[m].show(); });
+    const v = shown.filter(x => x.view);
+    v.forEach(x => { f0hist.push([x.t_s, x.f0_Hz, x.spl_dB]); });
+    if (f0hist.length > 300) f0hist.splice(0, f0hist.length - 300);
+    if (v.length) { lastInfo = v[v.length - 1]; draw(); }
+  }
+  if (pendingViews.length) { drawQueued = true; requestAnimationFrame(showPlayed); }
+}
+
+// The stream as received, in a ring: a block replaces what was received from its i0 on.
+function keepReceived(i0, x) {
   const r = studio.received, n = r.length;
-  if (x.length >= n) { r.set(x.subarray(x.length - n)); }
-  else { r.copyWithin(0, x.length); r.set(x, n - x.length); }
-  studio.receivedTotal += x.length;
+  if (x.length > n) { i0 += x.length - n; x = x.subarray(x.length - n); }
+  const at = i0 % n, first = Math.min(x.length, n - at);
+  r.set(x.subarray(0, first), at);
+  if (first < x.length) r.set(x.subarray(first), 0);
+  studio.receivedTotal = i0 + x.length;
+}
+
+function lastReceived(count) {
+  const r = studio.received, n = r.length, end = studio.receivedTotal;
+  count = Math.min(count, n, end);
+  const out = new Float32Array(count), at = (end - count) % n, first = Math.min(count, n - at);
+  out.set(r.subarray(at, at + first));
+  if (first < count) out.set(r.subarray(0, count - first), first);
+  return out;
 }
 
 function onHello(msg) {
@@ -171,6 +203,7 @@ function onWorklet(e) {
   if (d.type === "played") {
     studio.played = d.played; studio.queuedSamples = d.queued;
     studio.underruns = d.underruns; studio.starvedFrames = d.starved;
+    studio.replacedSamples = d.replaced; studio.lateBlocks = d.late; studio.staleBlocks = d.stale;
     if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify({type: "played", samples: d.played}));
   }
 }
@@ -208,7 +241,6 @@ function drawEmg(tr) {
 
 // --- views -----------------------------------------------------------------------------------
 function draw() {
-  drawQueued = false;
   const info = lastInfo;
   if (!info) return;
   drawTop(info.view);
@@ -220,7 +252,7 @@ function draw() {
   const recent = lat.slice(-20), mx = recent.length ? Math.max(...recent) : null;
   $("transport").textContent = `latency ${last ? last.toFixed(0) : "—"} ms (max of last 20: ${mx ? mx.toFixed(0) : "—"} ms; `
     + `queue ${(1000 * studio.queuedSamples / SR).toFixed(0)} ms, output ${(1000 * ((ctx.baseLatency || 0) + (ctx.outputLatency || 0))).toFixed(0)} ms)`
-    + `; underruns ${studio.underruns}` + (info.peak_Pa > studio.hello.full_scale_Pa ? "; LIMITED (louder than full scale)" : "");
+    + `; underruns ${studio.underruns}, stale ${studio.staleBlocks}` + (info.peak_Pa > studio.hello.full_scale_Pa ? "; LIMITED (louder than full scale)" : "");
   const v = info.view;
   $("posture").textContent = `ξ02 ${v.xi02_mm.toFixed(2)} mm   strain ${v.strain >= 0 ? "+" : ""}${v.strain.toFixed(3)}   posterior gap ${v.gap_mm.toFixed(2)} mm`;
 }
