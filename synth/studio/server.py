@@ -62,7 +62,7 @@ MAX_CLIENTS = 4
 #: deep queue per event; rollbacks come at most every ROLLBACK_EVERY_S (later inputs wait).
 MARGIN_S = 0.04
 LEAD_MIN_S = 0.08
-LEAD_MAX_S = 0.4
+LEAD_MAX_S = 0.25
 LEAD_GROWTH = 1.0
 ROLLBACK_EVERY_S = 0.03
 #: between two reports of the page's playback the server assumes it goes on at the audio rate, for
