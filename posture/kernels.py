@@ -176,7 +176,7 @@ def kinematics(y, scal):
     return xi02, psi02, eps, eps_a, deps, dxi02, c, s
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rhs(y, act, scal, tis, dydt):
     """dy/dt of the posture state y (shape (22,)) for muscle activations act (shape (5,)).
 
@@ -316,22 +316,30 @@ def _interp_row(t, act_t, act_v, j, out):
     return j
 
 
-@njit(cache=True, nogil=True)
-def integrate(y, t0_s, dt_s, n_steps, act_t, act_v, scal, tis, out):
+#: rows of integrate's work array (N_WORK, N_STATE): the four RK4 stages, the stage state, and
+#: the interpolated activations (the first 5 columns of the last row)
+N_WORK = 6
+
+
+# _nrt=False (and rhs's): nothing here allocates (the work array comes from the caller), so numba's
+# reference counting, an atomic increment and decrement of every array handed to an inlined helper
+# at every step, is left out
+@njit(cache=True, nogil=True, _nrt=False)
+def integrate(y, t0_s, dt_s, n_steps, act_t, act_v, scal, tis, out, work):
     """Fixed-step classical RK4 (TH2007 "Solution of the combined differential equations").
 
     y (22,) is the state at t0_s, advanced in place.  out (n_steps + 1, 22) receives the state at
     t0_s + k dt_s, k = 0..n_steps.  act_t (M,), act_v (M, 5): activation table, linearly
-    interpolated.  Returns (status, k): status 0, or 1 with k the first step whose state is not
-    finite.
+    interpolated.  work (N_WORK, 22): scratch.  Returns (status, k): status 0, or 1 with k the
+    first step whose state is not finite.
     """
     n = y.shape[0]
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    k3 = np.empty(n)
-    k4 = np.empty(n)
-    tmp = np.empty(n)
-    a = np.empty(5)
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    tmp = work[4]
+    a = work[5, :5]
     j = 0
     for i in range(n):
         out[0, i] = y[i]

@@ -227,7 +227,7 @@ def cadaveric_state(params: PostureParams | None = None) -> np.ndarray:
     act_v = np.zeros((1, 5))
     n = int(round(2.0 / CADAVERIC_DT_S))
     out = np.empty((n + 1, K.N_STATE))
-    status, k = K.integrate(y, 0.0, CADAVERIC_DT_S, n, act_t, act_v, scal, tis, out)
+    status, k = K.integrate(y, 0.0, CADAVERIC_DT_S, n, act_t, act_v, scal, tis, out, np.empty((K.N_WORK, K.N_STATE)))
     if status != K.STATUS_OK:
         raise SimulationDiverged(
             f"posture: cadaveric settling went non-finite at t={k * CADAVERIC_DT_S:.4f} s",
@@ -306,7 +306,8 @@ def simulate(
         raise ParameterError(f"initial_state must be {K.N_STATE} finite numbers")
     scal, tis = kernel_arrays(params)
     states = np.empty((n + 1, K.N_STATE))
-    status, k = K.integrate(y, float(t0_s), float(dt_s), n, activation.t_s, activation.values, scal, tis, states)
+    status, k = K.integrate(y, float(t0_s), float(dt_s), n, activation.t_s, activation.values, scal, tis, states,
+                            np.empty((K.N_WORK, K.N_STATE)))  # fmt: skip
     t = t0_s + dt_s * np.arange(n + 1)
     if status != K.STATUS_OK:
         bad = int(np.argmax(~np.isfinite(states[k])))
