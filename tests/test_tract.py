@@ -309,3 +309,50 @@ def test_load_names_a_bad_area_function():
     for bad in (None, 3, ["i"]):
         with pytest.raises(tract.ParameterError, match="expected a preset name"):
             tract.load(bad)
+
+
+@pytest.mark.parametrize("supraglottal", [True, False])
+def test_the_audio_loops_tube_buffer_scatters_as_the_split_arrays(supraglottal):
+    """synth.engine.kernels scatters the tubes in one flat buffer (TK.buffer_scatter: rows a
+    compile-time distance apart, so LLVM vectorises the half-steps) and the tract-alone kernels
+    in the split arrays (TK.scatter_even, TK.scatter_odd): the same operations in the same order,
+    so the same waves and junction states to the last bit, here over 300 samples of random
+    excitation on /i/ (walls model, with node sources) and on the trachea (Poiseuille only)."""
+    tp = tract.TractParams()
+    af = tract.load("i") if supraglottal else tract.uniform(0.12, 2.5e-4, DZ)
+    tube = tract.prepare(af, SR, tp, supraglottal=supraglottal)
+    assert tube.mode == (TK.LOSS_WALLS if supraglottal else TK.LOSS_PLAIN)
+    n, mj = tube.n_sections, tube.jc.shape[1]
+    w, ws = tube.zero_waves(), tube.zero_walls()
+    rng = np.random.default_rng(7)
+    src = rng.standard_normal(mj) * 1e-6 if supraglottal else np.zeros(mj)
+    buf = tube.kernel_buffer()
+    bw, bjc, bws, bsrc = TK.buffer_views(buf)
+    np.testing.assert_array_equal(bjc[:, :mj], tube.jc)
+    bsrc[:mj] = src
+    for _ in range(300):
+        x = rng.standard_normal()
+        w[TK.W_OE, 0] = bw[TK.W_OE, 0] = x
+        for parity in (0, 1):
+            if parity == 0:
+                TK.scatter_even(w, tube.jc, ws, n, tube.mode, tube.tc, src)
+            else:
+                TK.scatter_odd(w, tube.jc, n, tube.mode)
+            TK.buffer_scatter(buf, bw, bjc, n, tube.mode, tube.tc, parity)
+        ro, ri, k = TK.far_end(n)
+        w[ri, k] = bw[ri, k] = -0.9 * w[ro, k]
+    assert np.abs(w).max() > 1e-3  # the waves fill the tube
+    np.testing.assert_array_equal(bw[:, :w.shape[1]], w)
+    np.testing.assert_array_equal(bws[:, :mj], ws)
+    assert not np.any(bw[:, w.shape[1]:]) and not np.any(bws[:, mj:])  # nothing written past the tube
+
+
+def test_a_tube_too_long_for_the_audio_loops_buffer_is_refused():
+    """The buffer holds TK.MAX_BUF_SECTIONS sections: a longer tube is a ParameterError naming
+    the tube, its sections and the limit, not a silent overlap of the buffer's rows."""
+    tube = tract.prepare(tract.uniform(0.04, 3e-4, DZ), SR, tract.TractParams())
+    assert tube.kernel_buffer().shape == (TK.BUF_ROWS * TK.BUF_COLS,)
+    long = tract.prepare(tract.uniform((TK.MAX_BUF_SECTIONS + 1) * DZ, 3e-4, DZ), SR, tract.TractParams())
+    assert long.n_sections > TK.MAX_BUF_SECTIONS
+    with pytest.raises(tract.ParameterError, match=f"{long.n_sections} sections.*at most {TK.MAX_BUF_SECTIONS}"):
+        long.kernel_buffer()

@@ -85,6 +85,15 @@ N_WS = 3
 K_J, K_ZL, K_ZR, K_R, K_FWD, K_BACK, K_AC = range(7)
 N_KIN_COLS = 7
 N_KIN_MAX = 2
+# the audio loop's tube buffer (tract.model.Tube.kernel_buffer): one flat array per tube, rows of BUF_COLS
+# values: the waves (B_W + W_*), the junction states (B_WS + WS_*), the junction coefficients
+# (B_JC + the row of jc) and the node sources (B_SRC)
+BUF_COLS = 264
+B_W, B_WS, B_JC = 0, 4, 4 + N_WS
+B_SRC = B_JC + 2 * N_JC
+BUF_ROWS = B_SRC + 1
+#: the longest tube the buffer holds (its junction columns n // 2 + 1 fill a row)
+MAX_BUF_SECTIONS = 2 * BUF_COLS - 2
 #: the tube constants the junction kernels read (:func:`tube_constants`): air density, sound
 #: speed, viscosity, the viscous factor (0 or 1), the wall's mass, resistance and stiffness per
 #: unit area, the sample period, the section length, the loss-model code, the attenuation
@@ -397,6 +406,91 @@ def scatter_odd(w, jc, n, mode):
     """Scatter the odd inner junctions of a tube of n sections (mode: the tube's LOSS_* code)."""
     if mode == LOSS_WALLS or mode == LOSS_PLAIN:
         scatter_odd_plain(w, jc, n)
+    else:
+        scatter_odd_attenuated(w, jc, n)
+
+
+# --------------------------------------------------------------------------------------------
+# the tube buffer of the audio loop (synth.engine.kernels)
+# --------------------------------------------------------------------------------------------
+# The split arrays' rows lie apart by run-time strides, so LLVM guards a vectorised half-step with
+# run-time overlap checks between every pair of rows it reads and writes (about 60 for the lossy
+# half-step), and finds them too costly below 25 junctions: the loops ran scalar.  In one flat
+# buffer whose rows are BUF_COLS apart, a compile-time constant, it proves the rows apart and
+# vectorises; BUF_COLS must be at least 257 for that (below, a write of one row and a read of
+# the next, a row minus one column apart, would defeat store-to-load forwarding in its cost model),
+# and 264 = 33 cache lines keeps the rows on distinct cache sets.  Same arithmetic, same results.
+
+
+@njit(cache=True, inline="always")
+def buffer_views(buf):
+    """(w, jc, ws, src): the rows of a tube buffer (tract.model.Tube.kernel_buffer) as the split arrays, views
+    of BUF_COLS columns, for the kernels that take those."""
+    c = BUF_COLS
+    return (buf[B_W * c:(B_W + 4) * c].reshape((4, c)), buf[B_JC * c:(B_JC + 2 * N_JC) * c].reshape((2 * N_JC, c)),
+            buf[B_WS * c:(B_WS + N_WS) * c].reshape((N_WS, c)), buf[B_SRC * c:(B_SRC + 1) * c])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def buffer_even_lossy(b, n, d1, d2, av):
+    """:func:`scatter_even_lossy` on a tube buffer b (the same operations in the same order)."""
+    c = BUF_COLS
+    for i in range(1, (n + 1) // 2):
+        f = b[(B_W + W_OO) * c + i - 1]
+        bw = b[(B_W + W_IE) * c + i]
+        s1 = b[(B_WS + WS_S1) * c + i]
+        sv = b[(B_WS + WS_SV) * c + i]
+        gh = b[(B_JC + J_GH) * c + i]
+        p = b[(B_JC + J_AL) * c + i] * f + b[(B_JC + J_AR) * c + i] * (bw + 0.5 * sv) - gh * s1 + gh * b[B_SRC * c + i]
+        t = p - 2.0 * bw - sv
+        b[(B_W + W_IO) * c + i - 1] = f - b[(B_JC + J_GL) * c + i] * (2.0 * f - p)
+        b[(B_W + W_OE) * c + i] = bw + b[(B_JC + J_GR) * c + i] * t
+        g = b[(B_JC + J_G) * c + i]
+        uw = g * p + s1
+        b[(B_WS + WS_S1) * c + i] = b[(B_WS + WS_S2) * c + i] - d1 * uw
+        b[(B_WS + WS_S2) * c + i] = -g * p - d2 * uw
+        zt = b[(B_JC + J_ZY) * c + i] * t
+        b[(B_WS + WS_SV) * c + i] = -zt - av * (zt + sv)
+
+
+@njit(cache=True, inline="always")
+def buffer_even_plain(b, n):
+    """:func:`scatter_even_plain` on a tube buffer b."""
+    c = BUF_COLS
+    for i in range(1, (n + 1) // 2):
+        f = b[(B_W + W_OO) * c + i - 1]
+        bw = b[(B_W + W_IE) * c + i]
+        d = f - bw
+        b[(B_W + W_IO) * c + i - 1] = f - b[(B_JC + J_C1) * c + i] * d
+        b[(B_W + W_OE) * c + i] = bw + b[(B_JC + J_C2) * c + i] * d
+
+
+@njit(cache=True, inline="always")
+def buffer_odd_plain(b, n):
+    """:func:`scatter_odd_plain` on a tube buffer b."""
+    c = BUF_COLS
+    for i in range(n // 2):
+        f = b[(B_W + W_OE) * c + i]
+        bw = b[(B_W + W_IO) * c + i]
+        d = f - bw
+        b[(B_W + W_IE) * c + i] = f - b[(B_JC + N_JC + J_C1) * c + i] * d
+        b[(B_W + W_OO) * c + i] = bw + b[(B_JC + N_JC + J_C2) * c + i] * d
+
+
+@njit(cache=True, inline="always")
+def buffer_scatter(b, w, jc, n, mode, tc, parity):
+    """Scatter the inner junctions of one parity (0: even, 1: odd) of a tube of n sections held in
+    the tube buffer b (w, jc: its views, :func:`buffer_views`, for the attenuation and lossless
+    models, whose called kernels take the split arrays)."""
+    if parity == 0:
+        if mode == LOSS_WALLS:
+            buffer_even_lossy(b, n, tc.wall_d1, tc.wall_d2, tc.bl_av)
+        elif mode == LOSS_PLAIN:
+            buffer_even_plain(b, n)
+        else:
+            scatter_even_attenuated(w, jc, n)
+    elif mode == LOSS_WALLS or mode == LOSS_PLAIN:
+        buffer_odd_plain(b, n)
     else:
         scatter_odd_attenuated(w, jc, n)
 

@@ -48,6 +48,18 @@ class Tube:
         """Wall states (4, MJ) of a tube at rest."""
         return np.zeros((K.N_WS, self.jc.shape[1]))
 
+    def kernel_buffer(self) -> np.ndarray:
+        """The tube at rest as the audio loop's tube buffer (K.BUF_ROWS * K.BUF_COLS,): its waves,
+        junction states, junction coefficients and node sources, each row padded with zeros to
+        K.BUF_COLS columns (the layout of K.buffer_views)."""
+        n = self.n_sections
+        if n > K.MAX_BUF_SECTIONS:
+            raise ParameterError(f"tract: the tube {self.name!r} has {n} sections of {self.section_length_m:.3g} m; "
+                                 f"the audio loop holds at most {K.MAX_BUF_SECTIONS} (lower sample_rate_Hz)")  # fmt: skip
+        buf = np.zeros(K.BUF_ROWS * K.BUF_COLS)
+        buf.reshape(K.BUF_ROWS, K.BUF_COLS)[K.B_JC:K.B_JC + 2 * K.N_JC, :self.jc.shape[1]] = self.jc
+        return buf
+
     @property
     def mode(self) -> int:
         """The tube's tract.kernels LOSS_* code."""

@@ -108,25 +108,33 @@ def interpolate_drive(i0, n, drive, drive_t0_s, drive_rate_Hz, sr, rows, cols, o
             out[rows[k], s] = drive[j, c] + w * (drive[j + 1, c] - drive[j, c])
 
 
-@njit(cache=True, nogil=True)
+# error_model="numpy": a division by zero gives inf or nan, which the loop's finiteness checks
+# report, instead of a ZeroDivisionError check before every division; _nrt=False: the loop
+# allocates nothing, so it needs none of numba's reference counting, which otherwise increments
+# and decrements every array passed to an inlined helper, sample after sample (atomic operations,
+# each a full memory barrier on x86: a quarter of the loop's time)
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, const, noise, mem, out, sup_table):
     """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[:, 0:n] (the physics rows;
     the PASS_THROUGH rows are :func:`interpolate_drive`'s).
 
     drive (m, N_DRIVE): posture drive sampled at drive_rate_Hz from drive_t0_s, covering the
-    block.  sup = (waves, junction coefficients, junction states, kinetic junctions, areas, lip
-    radiation state, tube constants, kinetic flags, node sources) of the supraglottal tube, sub = (waves, junction coefficients, junction states, areas, preset areas,
-    tube constants, kinetic flags) of the subglottal tube (tract.kernels layouts); gstate (6,),
-    the waves, the junction states, the subglottal areas and mem (N_MEM,) carry over between
-    blocks.  The glottis state is carried in scalars within the block (glottis.kernels: value
-    types keep the loop free of reference counting).  sup_table (m, N): with const[Q_ART] = 1,
+    block.  sup = (tube buffer, kinetic junctions, areas, lip radiation state, tube constants,
+    kinetic flags) of the supraglottal tube, sub = (tube buffer, areas, preset areas, tube
+    constants, kinetic flags) of the subglottal tube (tract.kernels layouts; a tube buffer holds
+    the waves, junction states, junction coefficients and node sources: tract.model.Tube.kernel_buffer);
+    gstate (6,), the buffers, the subglottal areas and mem (N_MEM,) carry over between blocks.
+    The glottis state is carried in scalars within the block (glottis.kernels: value types keep
+    the loop free of reference counting).  sup_table (m, N): with const[Q_ART] = 1,
     the supraglottal areas at the drive rows (tract.articulation), taken up at each control step
     by tract.kernels.retune_tube; the kinetic junction, the lip radiation and the constriction's
     noise source follow the narrowest section.  Rows O_AMIN and O_PORAL are written then only.
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
-    sup_w, sup_jc, sup_ws, sup_kin, sup_area, rad_state, sup_tc, sup_iskin, sup_src = sup
-    sub_w, sub_jc, sub_ws, sub_area, sub_area0, sub_tc, sub_iskin, sub_src = sub
+    sup_b, sup_kin, sup_area, rad_state, sup_tc, sup_iskin = sup
+    sub_b, sub_area, sub_area0, sub_tc, sub_iskin = sub
+    sup_w, sup_jc, sup_ws, sup_src = TK.buffer_views(sup_b)
+    sub_w, sub_jc, sub_ws, _sub_src = TK.buffer_views(sub_b)
     sr = const[Q_SR]
     dt = 1.0 / sr
     rho = const[Q_RHO]
@@ -263,12 +271,8 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
         f_lip = 0.0
         b_lip = 0.0
         for par in range(2):  # even junctions, then odd; the far ends in the half-step of their parity
-            if par == 0:
-                TK.scatter_even(sup_w, sup_jc, sup_ws, sup_n, sup_mode, sup_tc, sup_src)
-                TK.scatter_even(sub_w, sub_jc, sub_ws, sub_n, sub_mode, sub_tc, sub_src)
-            else:
-                TK.scatter_odd(sup_w, sup_jc, sup_n, sup_mode)
-                TK.scatter_odd(sub_w, sub_jc, sub_n, sub_mode)
+            TK.buffer_scatter(sup_b, sup_w, sup_jc, sup_n, sup_mode, sup_tc, par)
+            TK.buffer_scatter(sub_b, sub_w, sub_jc, sub_n, sub_mode, sub_tc, par)
             for k in range(n_kin):  # row 0: the narrowest constriction, the one with a noise source
                 if int(sup_kin[k, TK.K_J]) % 2 == par:
                     if k == 0:

@@ -320,10 +320,8 @@ class KernelState:
         sup, sub = model.supra, model.sub
         self.gc = model.glottis_params.kernel_args()
         self.gstate = np.zeros(GK.N_STATE)
-        self.sup = (sup.zero_waves(), sup.jc.copy(), sup.zero_walls(), sup.kin.copy(), sup.area_m2.copy(), np.zeros(2),
-                    sup.tc, sup.is_kinetic.copy(), np.zeros(sup.jc.shape[1]))
-        self.sub = (sub.zero_waves(), sub.jc.copy(), sub.zero_walls(), sub.area_m2.copy(), sub.area_m2.copy(),
-                    sub.tc, sub.is_kinetic.copy(), np.zeros(sub.jc.shape[1]))  # fmt: skip
+        self.sup = (sup.kernel_buffer(), sup.kin.copy(), sup.area_m2.copy(), np.zeros(2), sup.tc, sup.is_kinetic.copy())
+        self.sub = (sub.kernel_buffer(), sub.area_m2.copy(), sub.area_m2.copy(), sub.tc, sub.is_kinetic.copy())
         self.mem = np.zeros(SK.N_MEM)
         self.mem[SK.M_JDRIVE] = -1.0
         rad_R, rad_L, kappa = tract.model.lip_constants(sup, sr, tp)
