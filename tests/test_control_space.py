@@ -35,8 +35,9 @@ def _subset() -> dict:
                   CS.Case("rate", (0.0,) * 5, 0.0, sample_rate_Hz=sr),
                   CS.Case("rate", (1.0, 0.0, 0.0, 0.0, 0.0), 3000.0, sample_rate_Hz=sr,
                           step_to=(0.0, 1.0, 1.0, 1.0, 1.0), step_at_s=0.1, ramp_s=0.01)]  # fmt: skip
-    # a run that cannot finish within its time limit (2 s at 192 kHz under 0.3 s), then one that can
-    limit = [CS.Case("long", MODAL, 1000.0, duration_s=2.0, sample_rate_Hz=192000, limit_s=0.3),
+    # a run that cannot finish within its time limit (12 s at 192 kHz, over a second of work on a
+    # fast machine, under 0.3 s), then one that can
+    limit = [CS.Case("long", MODAL, 1000.0, duration_s=12.0, sample_rate_Hz=192000, limit_s=0.3),
              CS.Case("short", MODAL, 1000.0, duration_s=0.02, sample_rate_Hz=8000)]  # fmt: skip
     return {"corners": CS.constant_cases(corners, (0.0, 3000.0), ("i",), (CS.DEFAULT_FOLD_M,)), "random": random,
             "limit": limit, "steps": CS.step_cases(3000.0, ramp_s=0.01), "rates": rates}  # fmt: skip
@@ -111,9 +112,9 @@ def test_every_sample_rate_from_8_to_192_kHz_gives_finite_signals(rows):
 
 @pytest.mark.slow
 def test_a_run_past_its_time_limit_is_killed_and_the_next_one_runs(rows):
-    """The time limit is real: a 2 s run at 192 kHz (seconds of work) under a 0.3 s limit is
-    recorded as a timeout (its worker killed), and a fresh worker runs the next case and every
-    case after it."""
+    """The time limit is real: a 12 s run at 192 kHz (over a second of work on a fast machine)
+    under a 0.3 s limit is recorded as a timeout (its worker killed), and a fresh worker runs the
+    next case and every case after it."""
     long, short = rows["limit"]
     assert long["status"] == "timeout" and "0.3 s" in long["message"] and 0.3 < long["run_s"] < 5.0
     assert short["status"] == "ok"
