@@ -596,7 +596,13 @@ def step_of(xu, vu, xl, vl, xb, vb, r, c, fe_l, fe_u, dt_s):
     < 0.05 dB against RK4 (tests/test_hihihi.py).  Alzamendi's TBCM uses a first-order Taylor
     step [C-A], which moved F0 by 1 % here.
     """
-    m = mech_of(r, c)
+    return step_with(xu, vu, xl, vl, xb, vb, r, mech_of(r, c), c, fe_l, fe_u, dt_s)
+
+
+@njit(cache=True, inline="always")
+def step_with(xu, vu, xl, vl, xb, vb, r, m, c, fe_l, fe_u, dt_s):
+    """:func:`step_of` with the sample's mechanics constants m = mech_of(r, c) given (the coupled
+    loop computes them ahead, a chunk of samples at a time: synth.engine.kernels)."""
     h = dt_s
     if c.mechanics_stages < 3.0:  # Heun: Euler predictor, trapezoidal corrector
         h2 = 0.5 * dt_s

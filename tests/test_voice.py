@@ -255,3 +255,39 @@ def test_posture_track_drives_the_glottis(modal):
     """xi02, psi02 and strain in signals.npz are the posture track's, at the audio rate."""
     tr = posture.simulate(posture.Activation.constant(**MODAL), 0.5, dt_s=modal.model.posture_dt_s)
     np.testing.assert_allclose(modal["xi02_m"][::441], np.interp(modal["t_s"][::441], tr.t_s, tr.xi02_m), atol=1e-9)
+
+
+def test_the_rules_computed_ahead_are_the_rules_of_each_sample():
+    """run_block takes the Titze & Story rules and the mechanics' constants from a pre-pass over
+    PRE_CH samples (synth.engine.kernels.rules_ahead, vectorised); they must be the bits that
+    glottis.kernels.rules and prepare give for each sample's interpolated drive, here for a chunk
+    shorter than PRE_CH that starts between two drive rows, with stresses and a vocal-process
+    opening that cross zero (the rules' clamps)."""
+    import glottis
+    import glottis.kernels as GK
+    from synth.engine import kernels as SK
+
+    rng = np.random.default_rng(19)
+    gc = glottis.BodyCoverParams().kernel_args()
+    sr, rate, m = 44100.0, 4000.0, 12
+    drive = np.zeros((m, SK.N_DRIVE))
+    drive[:, SK.DR_XI02] = rng.uniform(-1e-3, 3e-3, m)
+    drive[:, SK.DR_STRAIN] = rng.uniform(-0.2, 0.3, m)
+    drive[:, SK.DR_TA] = rng.uniform(0, 1, m)
+    for col in (SK.DR_SMUC, SK.DR_SLIG, SK.DR_STA):
+        drive[:, col] = rng.uniform(-2e3, 5e4, m)
+    pre = np.full((SK.N_PRE + SK.N_PRE_IN) * SK.PRE_CH, np.nan)
+    i0, n, t0 = 37, SK.PRE_CH - 5, 0.3 / rate
+    SK.rules_ahead(i0, n, 1.0 / sr, drive, t0, rate, m, gc, pre)
+    rows = pre[:SK.N_PRE * SK.PRE_CH].reshape(SK.N_PRE, SK.PRE_CH)
+    assert np.isnan(rows[:, n:]).all()  # nothing written past the chunk
+    clamped = 0
+    for k in range(n):
+        j, w = SK.drive_at(i0 + k, 1.0 / sr, t0, rate, m)
+        x = [drive[j, c] + w * (drive[j + 1, c] - drive[j, c])
+             for c in (SK.DR_STRAIN, SK.DR_TA, SK.DR_XI02, SK.DR_SMUC, SK.DR_SLIG, SK.DR_STA)]  # fmt: skip
+        clamped += x[2] < 0 or min(x[3:]) < 0
+        r = GK.rules(*x, gc)
+        want = np.array(tuple(r) + tuple(GK.prepare(r, gc)))
+        assert np.array_equal(rows[:, k], want), k
+    assert 0 < clamped < n

@@ -4,7 +4,8 @@ Per sample (the order of LeTalker and the TBCM):
 
 1. interpolate the control-rate posture drive (vocal-process opening, strain, TA activation,
    layer stresses, posterior-glottis area, lung pressure) to the sample time;
-2. the Titze & Story (2002) rules give the body-cover masses and stiffnesses;
+2. the Titze & Story (2002) rules give the body-cover masses and stiffnesses (computed ahead,
+   PRE_CH samples at a time, since they depend on the drive alone);
 3. one step of the masses (Heun; RK4 with mechanics_stages = 4) under the aerodynamic forces
    of the previous sample's pressures on the glottis at the start of the sample, as the
    previous sample left it (their mean is the output p_glottis);
@@ -70,6 +71,18 @@ N_OUT = 22
 PASS_THROUGH = ((O_XI02, DR_XI02), (O_PSI02, DR_PSI02), (O_STRAIN, DR_STRAIN), (O_ANGLE, DR_ANGLE), (O_CT, DR_CT),
                 (O_TA, DR_TA), (O_LCA, DR_LCA), (O_PCA, DR_PCA), (O_IA, DR_IA))  # fmt: skip
 
+# --- the rules' pre-pass: run_block's work array (N_PRE * PRE_CH,) --------------------------------
+# The Titze & Story rules and the mechanics constants depend on the posture drive only, not on the
+# state of the folds or the tract, so run_block computes them ahead for PRE_CH samples at a time
+# (:func:`rules_ahead`): the same operations on the same interpolated drive, hence the same bits.
+# Their twenty divisions and square roots, a sixth of the loop's time one sample at a time (the
+# divider's throughput), then run four samples to an AVX2 instruction.  Rows: the Rules fields,
+# the Mech fields, then the interpolated drive of the rules.
+PRE_CH = 128
+N_RULES, N_MECH = 12, 8
+N_PRE = N_RULES + N_MECH
+N_PRE_IN = 6  # the interpolated drive of the rules, rows N_PRE .. N_PRE + 5 of the work array
+
 STATUS_OK = 0
 STATUS_GLOTTIS = 1
 STATUS_FLOW = 2
@@ -96,6 +109,46 @@ def drive_at(i, dt, drive_t0_s, drive_rate_Hz, m):
     return j, w
 
 
+@njit(cache=True, inline="always")
+def rules_ahead(i0, n, dt, drive, drive_t0_s, drive_rate_Hz, m, gc, pre):
+    """The rules (GK.rules_of) and the mechanics constants (GK.mech_of) of global samples
+    i0 .. i0 + n - 1 (n <= PRE_CH) into pre (N_PRE * PRE_CH,): field f of sample i0 + k at
+    pre[f * PRE_CH + k] (Rules fields, then Mech fields)."""
+    c = PRE_CH
+    d = N_PRE * c  # the interpolated drive, after the outputs
+    for k in range(n):
+        j, w = drive_at(i0 + k, dt, drive_t0_s, drive_rate_Hz, m)
+        pre[d + k] = drive[j, DR_XI02] + w * (drive[j + 1, DR_XI02] - drive[j, DR_XI02])
+        pre[d + c + k] = drive[j, DR_STRAIN] + w * (drive[j + 1, DR_STRAIN] - drive[j, DR_STRAIN])
+        pre[d + 2 * c + k] = drive[j, DR_TA] + w * (drive[j + 1, DR_TA] - drive[j, DR_TA])
+        pre[d + 3 * c + k] = drive[j, DR_SMUC] + w * (drive[j + 1, DR_SMUC] - drive[j, DR_SMUC])
+        pre[d + 4 * c + k] = drive[j, DR_SLIG] + w * (drive[j + 1, DR_SLIG] - drive[j, DR_SLIG])
+        pre[d + 5 * c + k] = drive[j, DR_STA] + w * (drive[j + 1, DR_STA] - drive[j, DR_STA])
+    for k in range(n):  # elementwise, rows a compile-time distance apart: vectorised
+        r = GK.rules_of(pre[d + c + k], pre[d + 2 * c + k], pre[d + k], pre[d + 3 * c + k], pre[d + 4 * c + k],
+                        pre[d + 5 * c + k], gc)  # fmt: skip
+        me = GK.mech_of(r, gc)
+        # field by field (a loop over the tuple's fields keeps LLVM from vectorising)
+        pre[k], pre[c + k], pre[2 * c + k], pre[3 * c + k] = r.L, r.T, r.zn, r.m_u
+        pre[4 * c + k], pre[5 * c + k], pre[6 * c + k], pre[7 * c + k] = r.m_l, r.m_b, r.k_u, r.k_l
+        pre[8 * c + k], pre[9 * c + k], pre[10 * c + k], pre[11 * c + k] = r.k_c, r.k_b, r.xi_u, r.xi_l
+        e = N_RULES * c
+        pre[e + k], pre[e + c + k], pre[e + 2 * c + k], pre[e + 3 * c + k] = me.d_u, me.d_l, me.d_b, me.im_u
+        pre[e + 4 * c + k], pre[e + 5 * c + k], pre[e + 6 * c + k], pre[e + 7 * c + k] = me.im_l, me.im_b, me.c_u, me.c_l
+
+
+@njit(cache=True, inline="always")
+def rules_at(pre, k):
+    """(Rules, Mech) of sample k of the chunk in pre (:func:`rules_ahead`)."""
+    c = PRE_CH
+    r = GK.Rules(pre[k], pre[c + k], pre[2 * c + k], pre[3 * c + k], pre[4 * c + k], pre[5 * c + k], pre[6 * c + k],
+                 pre[7 * c + k], pre[8 * c + k], pre[9 * c + k], pre[10 * c + k], pre[11 * c + k])  # fmt: skip
+    c12 = N_RULES * c
+    me = GK.Mech(pre[c12 + k], pre[c12 + c + k], pre[c12 + 2 * c + k], pre[c12 + 3 * c + k], pre[c12 + 4 * c + k],
+                 pre[c12 + 5 * c + k], pre[c12 + 6 * c + k], pre[c12 + 7 * c + k])  # fmt: skip
+    return r, me
+
+
 @njit(cache=True, nogil=True)
 def interpolate_drive(i0, n, drive, drive_t0_s, drive_rate_Hz, sr, rows, cols, out):
     """The drive columns ``cols`` at samples i0 .. i0 + n - 1 into the rows ``rows`` of out."""
@@ -114,7 +167,7 @@ def interpolate_drive(i0, n, drive, drive_t0_s, drive_rate_Hz, sr, rows, cols, o
 # and decrements every array passed to an inlined helper, sample after sample (atomic operations,
 # each a full memory barrier on x86: a quarter of the loop's time)
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, const, noise, mem, out, sup_table):
+def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, const, noise, mem, out, sup_table, pre):
     """Synthesize samples i0 .. i0 + n - 1 (global indices) into out[:, 0:n] (the physics rows;
     the PASS_THROUGH rows are :func:`interpolate_drive`'s).
 
@@ -129,6 +182,7 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
     the supraglottal areas at the drive rows (tract.articulation), taken up at each control step
     by tract.kernels.retune_tube; the kinetic junction, the lip radiation and the constriction's
     noise source follow the narrowest section.  Rows O_AMIN and O_PORAL are written then only.
+    pre (N_PRE * PRE_CH,): scratch of the rules' pre-pass (:func:`rules_ahead`).
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sup_b, sup_kin, sup_area, rad_state, sup_tc, sup_iskin = sup
@@ -180,15 +234,11 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
     z_sub = rho * c / a_sub
     status = STATUS_OK
     done = n
+    kc = PRE_CH  # the sample's place in the rules' chunk
     for s in range(n):
         # ---- 1. posture drive at this sample (linear interpolation) -------------------------
+        # (the drive of the rules: in their pre-pass, step 2)
         j, w = drive_at(i0 + s, dt, drive_t0_s, drive_rate_Hz, m)
-        xi02 = drive[j, DR_XI02] + w * (drive[j + 1, DR_XI02] - drive[j, DR_XI02])
-        eps = drive[j, DR_STRAIN] + w * (drive[j + 1, DR_STRAIN] - drive[j, DR_STRAIN])
-        a_ta = drive[j, DR_TA] + w * (drive[j + 1, DR_TA] - drive[j, DR_TA])
-        s_muc = drive[j, DR_SMUC] + w * (drive[j + 1, DR_SMUC] - drive[j, DR_SMUC])
-        s_lig = drive[j, DR_SLIG] + w * (drive[j + 1, DR_SLIG] - drive[j, DR_SLIG])
-        s_ta = drive[j, DR_STA] + w * (drive[j + 1, DR_STA] - drive[j, DR_STA])
         a_pgo = drive[j, DR_APGO] + w * (drive[j + 1, DR_APGO] - drive[j, DR_APGO])
         p_lung = drive[j, DR_PLUNG] + w * (drive[j + 1, DR_PLUNG] - drive[j, DR_PLUNG])
 
@@ -221,12 +271,16 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
                     a_sub = sub_area[0]
                     z_sub = rho * c / a_sub
 
-        # ---- 2. Titze & Story (2002) rules ------------------------------------------------------
-        r = GK.rules_of(eps, a_ta, xi02, s_muc, s_lig, s_ta, gc)
+        # ---- 2. Titze & Story (2002) rules and the mechanics' constants, PRE_CH samples ahead ----
+        if kc == PRE_CH:
+            rules_ahead(i0 + s, min(PRE_CH, n - s), dt, drive, drive_t0_s, drive_rate_Hz, m, gc, pre)
+            kc = 0
+        r, me = rules_at(pre, kc)
+        kc += 1
 
         # ---- 3. masses, under the forces of the glottis and pressures at the end of the last sample
         u_prev = mem[M_U]
-        xu, vu, xl, vl, xb, vb = GK.step_of(xu, vu, xl, vl, xb, vb, r, gc, mem[M_FL], mem[M_FU], dt)
+        xu, vu, xl, vl, xb, vb = GK.step_with(xu, vu, xl, vl, xb, vb, r, me, gc, mem[M_FL], mem[M_FU], dt)
         if not (math.isfinite(xu) and math.isfinite(vu) and math.isfinite(xl) and math.isfinite(vl)
                 and math.isfinite(xb) and math.isfinite(vb)):  # fmt: skip
             status, done = STATUS_GLOTTIS, s

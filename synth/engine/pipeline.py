@@ -324,6 +324,7 @@ class KernelState:
         self.sub = (sub.kernel_buffer(), sub.area_m2.copy(), sub.area_m2.copy(), sub.tc, sub.is_kinetic.copy())
         self.mem = np.zeros(SK.N_MEM)
         self.mem[SK.M_JDRIVE] = -1.0
+        self.pre = np.zeros((SK.N_PRE + SK.N_PRE_IN) * SK.PRE_CH)  # the rules' pre-pass (scratch, not carried)
         rad_R, rad_L, kappa = tract.model.lip_constants(sup, sr, tp)
         rho_c = tp.air_density_kg_m3 * tp.sound_speed_m_s
         z_lung = rho_c / sub.area_m2[-1]
@@ -373,7 +374,7 @@ class KernelState:
         ``sup_table`` (drive rows, sections): a scored run's supraglottal areas at the drive rows."""
         table = self.no_table if sup_table is None else sup_table
         return SK.run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, self.gc, self.gstate, self.sup, self.sub,
-                            self.const, noise, self.mem, out, table)  # fmt: skip
+                            self.const, noise, self.mem, out, table, self.pre)  # fmt: skip
 
 
 class Engine:
