@@ -79,13 +79,14 @@ def test_the_walls_model_loses_nothing_to_a_steady_flow_but_poiseuille():
     area = np.array([3e-4, 2e-4, 1e-4, 0.5e-4, 1.5e-4, 3e-4, 4e-4])
     tp = tract.TractParams()
     tube = tract.prepare(tract.AreaFunction(area, DZ, "steps"), SR, tp.replace(kinetic_losses=False))
-    w, ws = tube.zero_waves(), tube.zero_walls()
+    buf = tube.kernel_buffer()
+    w = TK.buffer_views(buf)[0]
     U, n = 1e-3, tube.n_sections
     rc = RHO * C
     for _ in range(200000):  # a flow source at the glottis, a matched (absorbing) far end
         w[TK.W_OE, 0] = w[TK.W_IE, 0] + rc / tube.area_m2[0] * U
-        TK.scatter_even(w, tube.jc, ws, n, tube.mode, tube.tc, np.zeros(tube.jc.shape[1]))
-        TK.scatter_odd(w, tube.jc, n, tube.mode)
+        TK.scatter_even(buf, n, tube.mode, tube.tc)
+        TK.scatter_odd(buf, n, tube.mode)
         ro, ri, k = TK.far_end(n)
         w[ri, k] = 0.0
     p = np.empty(n)
@@ -123,8 +124,10 @@ def test_attenuation_model_is_the_story_1995_tube():
     alpha = np.maximum(0.0, 1 - tp.supraglottal_loss * DZ / np.sqrt(area))
     rng = np.random.default_rng(5)
     o, i = rng.normal(size=5), rng.normal(size=5)
-    w = TK.split_waves(o, i)
-    TK.scatter_odd(w, tube.jc, 5, tube.mode)
+    buf = tube.kernel_buffer()
+    w = TK.buffer_views(buf)[0]
+    w[:, :3] = TK.split_waves(o, i)
+    TK.scatter_odd(buf, 5, tube.mode)
     for j in (1, 3):
         f_out, b_out = kl_junction(alpha[j - 1] * o[j - 1], alpha[j] * i[j], area[j - 1], area[j])
         o2, i2 = TK.merge_waves(w, 5)
@@ -151,23 +154,26 @@ def test_lossy_junctions_match_the_node_equations(rng):
         from naive import build_tube
 
         junctions, _ = build_tube(list(tube.area_m2), tp, SR, False, False)
-        w, ws = tube.zero_waves(), tube.zero_walls()
+        buf = tube.kernel_buffer()  # the audio loop's layout (rows BUF_COLS apart)
+        w, _jc, ws, _src = TK.buffer_views(buf)
+        m = tube.zero_waves().shape[1]
         o, i = np.zeros(n), np.zeros(n)
         for step in range(300):
             src_o, src_i = rng.normal(size=n), rng.normal(size=n)
             o[:], i[:] = src_o, src_i
-            w[:] = TK.split_waves(o, i)
+            w[:, :m] = TK.split_waves(o, i)
             for parity in (0, 1):
                 oo, ii = o.copy(), i.copy()
                 for j in range(2 if parity == 0 else 1, n, 2):
                     d = junctions[j]
                     ii[j - 1], oo[j] = lossy_junction(o[j - 1], i[j], d["zl"], d["zr"], d["r"], d["wall"], d["bl"])
-                (TK.scatter_even(w, tube.jc, ws, n, tube.mode, tube.tc, np.zeros(tube.jc.shape[1])) if parity == 0
-                 else TK.scatter_odd(w, tube.jc, n, tube.mode))  # fmt: skip
+                (TK.scatter_even(buf, n, tube.mode, tube.tc) if parity == 0
+                 else TK.scatter_odd(buf, n, tube.mode))  # fmt: skip
                 got_o, got_i = TK.merge_waves(w, n)
                 np.testing.assert_allclose(got_o, oo, rtol=1e-9, atol=1e-12)
                 np.testing.assert_allclose(got_i, ii, rtol=1e-9, atol=1e-12)
                 o, i = oo, ii
+        assert not np.any(w[:, m:]) and not np.any(ws[:, tube.jc.shape[1]:])  # nothing written past the tube
 
 
 @pytest.mark.twin
@@ -311,47 +317,17 @@ def test_load_names_a_bad_area_function():
             tract.load(bad)
 
 
-@pytest.mark.parametrize("supraglottal", [True, False])
-def test_the_audio_loops_tube_buffer_scatters_as_the_split_arrays(supraglottal):
-    """synth.engine.kernels scatters the tubes in one flat buffer (TK.buffer_scatter: rows a
-    compile-time distance apart, so LLVM vectorises the half-steps) and the tract-alone kernels
-    in the split arrays (TK.scatter_even, TK.scatter_odd): the same operations in the same order,
-    so the same waves and junction states to the last bit, here over 300 samples of random
-    excitation on /i/ (walls model, with node sources) and on the trachea (Poiseuille only)."""
-    tp = tract.TractParams()
-    af = tract.load("i") if supraglottal else tract.uniform(0.12, 2.5e-4, DZ)
-    tube = tract.prepare(af, SR, tp, supraglottal=supraglottal)
-    assert tube.mode == (TK.LOSS_WALLS if supraglottal else TK.LOSS_PLAIN)
-    n, mj = tube.n_sections, tube.jc.shape[1]
-    w, ws = tube.zero_waves(), tube.zero_walls()
-    rng = np.random.default_rng(7)
-    src = rng.standard_normal(mj) * 1e-6 if supraglottal else np.zeros(mj)
-    buf = tube.kernel_buffer()
-    bw, bjc, bws, bsrc = TK.buffer_views(buf)
-    np.testing.assert_array_equal(bjc[:, :mj], tube.jc)
-    bsrc[:mj] = src
-    for _ in range(300):
-        x = rng.standard_normal()
-        w[TK.W_OE, 0] = bw[TK.W_OE, 0] = x
-        for parity in (0, 1):
-            if parity == 0:
-                TK.scatter_even(w, tube.jc, ws, n, tube.mode, tube.tc, src)
-            else:
-                TK.scatter_odd(w, tube.jc, n, tube.mode)
-            TK.buffer_scatter(buf, bw, bjc, n, tube.mode, tube.tc, parity)
-        ro, ri, k = TK.far_end(n)
-        w[ri, k] = bw[ri, k] = -0.9 * w[ro, k]
-    assert np.abs(w).max() > 1e-3  # the waves fill the tube
-    np.testing.assert_array_equal(bw[:, :w.shape[1]], w)
-    np.testing.assert_array_equal(bws[:, :mj], ws)
-    assert not np.any(bw[:, w.shape[1]:]) and not np.any(bws[:, mj:])  # nothing written past the tube
-
-
 def test_a_tube_too_long_for_the_audio_loops_buffer_is_refused():
     """The buffer holds TK.MAX_BUF_SECTIONS sections: a longer tube is a ParameterError naming
-    the tube, its sections and the limit, not a silent overlap of the buffer's rows."""
+    the tube, its sections and the limit, not a silent overlap of the buffer's rows.  A tube that
+    fits comes at rest, with its junction coefficients in place and zeros around them."""
     tube = tract.prepare(tract.uniform(0.04, 3e-4, DZ), SR, tract.TractParams())
-    assert tube.kernel_buffer().shape == (TK.BUF_ROWS * TK.BUF_COLS,)
+    buf = tube.kernel_buffer()
+    assert buf.shape == (TK.BUF_ROWS * TK.BUF_COLS,)
+    w, jc, ws, src = TK.buffer_views(buf)
+    mj = tube.jc.shape[1]
+    np.testing.assert_array_equal(jc[:, :mj], tube.jc)
+    assert not (np.any(jc[:, mj:]) or np.any(w) or np.any(ws) or np.any(src))
     long = tract.prepare(tract.uniform((TK.MAX_BUF_SECTIONS + 1) * DZ, 3e-4, DZ), SR, tract.TractParams())
     assert long.n_sections > TK.MAX_BUF_SECTIONS
     with pytest.raises(tract.ParameterError, match=f"{long.n_sections} sections.*at most {TK.MAX_BUF_SECTIONS}"):

@@ -276,7 +276,7 @@ def test_the_rules_computed_ahead_are_the_rules_of_each_sample():
     drive[:, SK.DR_TA] = rng.uniform(0, 1, m)
     for col in (SK.DR_SMUC, SK.DR_SLIG, SK.DR_STA):
         drive[:, col] = rng.uniform(-2e3, 5e4, m)
-    pre = np.full((SK.N_PRE + SK.N_PRE_IN) * SK.PRE_CH, np.nan)
+    pre = np.full(SK.PRE_SIZE, np.nan)
     i0, n, t0 = 37, SK.PRE_CH - 5, 0.3 / rate
     SK.rules_ahead(i0, n, 1.0 / sr, drive, t0, rate, m, gc, pre)
     rows = pre[:SK.N_PRE * SK.PRE_CH].reshape(SK.N_PRE, SK.PRE_CH)

@@ -318,42 +318,6 @@ def set_section_area_passive(w, area, k, a_new):
     return True
 
 
-@njit(cache=True, inline="always")
-def scatter_even_lossy(w, jc, ws, n, d1, d2, av, src):
-    """The even inner junctions j = 2, 4, ... <= n - 1 of a tube of n sections (in place), each a
-    lossy node: series resistance, yielding wall and boundary layer (walls model); d1, d2, av:
-    the tube constants wall_d1, wall_d2 and bl_av; src (MJ,): a volume velocity injected at each
-    node (m^3/s; the air a moving tract wall displaces, :func:`retune_tube`; zeros otherwise),
-    U_L + src = U_R + U_w, so P gains src / (Y_L + Y_R + G)."""
-    for i in range(1, (n + 1) // 2):  # junction 2i joins sections 2i - 1 (odd, i - 1) and 2i (even, i)
-        f = w[W_OO, i - 1]
-        b = w[W_IE, i]
-        s1 = ws[WS_S1, i]
-        sv = ws[WS_SV, i]
-        p = jc[J_AL, i] * f + jc[J_AR, i] * (b + 0.5 * sv) - jc[J_GH, i] * s1 + jc[J_GH, i] * src[i]
-        t = p - 2.0 * b - sv
-        w[W_IO, i - 1] = f - jc[J_GL, i] * (2.0 * f - p)
-        w[W_OE, i] = b + jc[J_GR, i] * t
-        g = jc[J_G, i]
-        uw = g * p + s1
-        ws[WS_S1, i] = ws[WS_S2, i] - d1 * uw
-        ws[WS_S2, i] = -g * p - d2 * uw
-        zt = jc[J_ZY, i] * t
-        ws[WS_SV, i] = -zt - av * (zt + sv)
-
-
-@njit(cache=True, inline="always")
-def scatter_odd_plain(w, jc, n):
-    """The odd inner junctions j = 1, 3, ... <= n - 1 (in place), each a series resistance only
-    (walls model): U = 2 (f - b)/(Z_L + Z_R + R), b_out = f - Z_L U, f_out = b + Z_R U."""
-    for i in range(n // 2):  # junction 2i + 1 joins sections 2i (even, i) and 2i + 1 (odd, i)
-        f = w[W_OE, i]
-        b = w[W_IO, i]
-        d = f - b
-        w[W_IE, i] = f - jc[N_JC + J_C1, i] * d
-        w[W_OO, i] = b + jc[N_JC + J_C2, i] * d
-
-
 @njit(cache=True)
 def scatter_even_attenuated(w, jc, n):
     """The even inner junctions as lossless Kelly-Lochbaum junctions of attenuated waves (the
@@ -378,48 +342,16 @@ def scatter_odd_attenuated(w, jc, n):
         w[W_OO, i] = f + psi
 
 
-@njit(cache=True, inline="always")
-def scatter_even_plain(w, jc, n):
-    """The even inner junctions j = 2, 4, ... <= n - 1 (in place), a series resistance only."""
-    for i in range(1, (n + 1) // 2):
-        f = w[W_OO, i - 1]
-        b = w[W_IE, i]
-        d = f - b
-        w[W_IO, i - 1] = f - jc[J_C1, i] * d
-        w[W_OE, i] = b + jc[J_C2, i] * d
-
-
-@njit(cache=True, inline="always")
-def scatter_even(w, jc, ws, n, mode, tc, src):
-    """Scatter the even inner junctions of a tube of n sections (mode: the tube's LOSS_* code;
-    src: the node sources of the walls model, :func:`scatter_even_lossy`)."""
-    if mode == LOSS_WALLS:
-        scatter_even_lossy(w, jc, ws, n, tc.wall_d1, tc.wall_d2, tc.bl_av, src)
-    elif mode == LOSS_PLAIN:
-        scatter_even_plain(w, jc, n)
-    else:
-        scatter_even_attenuated(w, jc, n)
-
-
-@njit(cache=True, inline="always")
-def scatter_odd(w, jc, n, mode):
-    """Scatter the odd inner junctions of a tube of n sections (mode: the tube's LOSS_* code)."""
-    if mode == LOSS_WALLS or mode == LOSS_PLAIN:
-        scatter_odd_plain(w, jc, n)
-    else:
-        scatter_odd_attenuated(w, jc, n)
-
-
 # --------------------------------------------------------------------------------------------
-# the tube buffer of the audio loop (synth.engine.kernels)
+# the scatter of a tube, held in its tube buffer (tract.model.Tube.kernel_buffer)
 # --------------------------------------------------------------------------------------------
-# The split arrays' rows lie apart by run-time strides, so LLVM guards a vectorised half-step with
-# run-time overlap checks between every pair of rows it reads and writes (about 60 for the lossy
-# half-step), and finds them too costly below 25 junctions: the loops ran scalar.  In one flat
-# buffer whose rows are BUF_COLS apart, a compile-time constant, it proves the rows apart and
-# vectorises; BUF_COLS must be at least 257 for that (below, a write of one row and a read of
-# the next, a row minus one column apart, would defeat store-to-load forwarding in its cost model),
-# and 264 = 33 cache lines keeps the rows on distinct cache sets.  Same arithmetic, same results.
+# In separate 2-D arrays the rows lie apart by run-time strides, so LLVM guards a vectorised
+# half-step with run-time overlap checks between every pair of rows it reads and writes (about 60
+# for the lossy half-step), and finds them too costly below 25 junctions: the loops ran scalar.
+# In one flat buffer whose rows are BUF_COLS apart, a compile-time constant, it proves the rows
+# apart and vectorises; BUF_COLS must be at least 257 for that (below, a write of one row and a
+# read of the next, a row minus one column apart, would defeat store-to-load forwarding in its
+# cost model), and 264 = 33 cache lines keeps the rows on distinct cache sets.
 
 
 @njit(cache=True, inline="always")
@@ -432,10 +364,15 @@ def buffer_views(buf):
 
 
 @njit(cache=True, inline="always")
-def buffer_even_lossy(b, n, d1, d2, av):
-    """:func:`scatter_even_lossy` on a tube buffer b (the same operations in the same order)."""
+def scatter_even_lossy(b, n, d1, d2, av):
+    """The even inner junctions j = 2, 4, ... <= n - 1 of a tube of n sections held in the tube
+    buffer b (in place), each a lossy node: series resistance, yielding wall and boundary layer
+    (walls model); d1, d2, av: the tube constants wall_d1, wall_d2 and bl_av.  The buffer's row
+    B_SRC holds a volume velocity src injected at each node (m^3/s; the air a moving tract wall
+    displaces, :func:`retune_tube`; zeros otherwise), U_L + src = U_R + U_w, so P gains
+    src / (Y_L + Y_R + G)."""
     c = BUF_COLS
-    for i in range(1, (n + 1) // 2):
+    for i in range(1, (n + 1) // 2):  # junction 2i joins sections 2i - 1 (odd, i - 1) and 2i (even, i)
         f = b[(B_W + W_OO) * c + i - 1]
         bw = b[(B_W + W_IE) * c + i]
         s1 = b[(B_WS + WS_S1) * c + i]
@@ -454,8 +391,9 @@ def buffer_even_lossy(b, n, d1, d2, av):
 
 
 @njit(cache=True, inline="always")
-def buffer_even_plain(b, n):
-    """:func:`scatter_even_plain` on a tube buffer b."""
+def scatter_even_plain(b, n):
+    """The even inner junctions j = 2, 4, ... <= n - 1 of the tube in buffer b (in place), a
+    series resistance only."""
     c = BUF_COLS
     for i in range(1, (n + 1) // 2):
         f = b[(B_W + W_OO) * c + i - 1]
@@ -466,10 +404,12 @@ def buffer_even_plain(b, n):
 
 
 @njit(cache=True, inline="always")
-def buffer_odd_plain(b, n):
-    """:func:`scatter_odd_plain` on a tube buffer b."""
+def scatter_odd_plain(b, n):
+    """The odd inner junctions j = 1, 3, ... <= n - 1 of the tube in buffer b (in place), each a
+    series resistance only (walls model): U = 2 (f - b)/(Z_L + Z_R + R), b_out = f - Z_L U,
+    f_out = b + Z_R U."""
     c = BUF_COLS
-    for i in range(n // 2):
+    for i in range(n // 2):  # junction 2i + 1 joins sections 2i (even, i) and 2i + 1 (odd, i)
         f = b[(B_W + W_OE) * c + i]
         bw = b[(B_W + W_IO) * c + i]
         d = f - bw
@@ -478,20 +418,26 @@ def buffer_odd_plain(b, n):
 
 
 @njit(cache=True, inline="always")
-def buffer_scatter(b, w, jc, n, mode, tc, parity):
-    """Scatter the inner junctions of one parity (0: even, 1: odd) of a tube of n sections held in
-    the tube buffer b (w, jc: its views, :func:`buffer_views`, for the attenuation and lossless
-    models, whose called kernels take the split arrays)."""
-    if parity == 0:
-        if mode == LOSS_WALLS:
-            buffer_even_lossy(b, n, tc.wall_d1, tc.wall_d2, tc.bl_av)
-        elif mode == LOSS_PLAIN:
-            buffer_even_plain(b, n)
-        else:
-            scatter_even_attenuated(w, jc, n)
-    elif mode == LOSS_WALLS or mode == LOSS_PLAIN:
-        buffer_odd_plain(b, n)
+def scatter_even(b, n, mode, tc):
+    """Scatter the even inner junctions of the tube of n sections in buffer b (mode: the tube's
+    LOSS_* code; the walls model takes the buffer's node sources, :func:`scatter_even_lossy`)."""
+    if mode == LOSS_WALLS:
+        scatter_even_lossy(b, n, tc.wall_d1, tc.wall_d2, tc.bl_av)
+    elif mode == LOSS_PLAIN:
+        scatter_even_plain(b, n)
     else:
+        w, jc, _ws, _src = buffer_views(b)
+        scatter_even_attenuated(w, jc, n)
+
+
+@njit(cache=True, inline="always")
+def scatter_odd(b, n, mode):
+    """Scatter the odd inner junctions of the tube of n sections in buffer b (mode: the tube's
+    LOSS_* code)."""
+    if mode == LOSS_WALLS or mode == LOSS_PLAIN:
+        scatter_odd_plain(b, n)
+    else:
+        w, jc, _ws, _src = buffer_views(b)
         scatter_odd_attenuated(w, jc, n)
 
 
@@ -532,13 +478,14 @@ def kinetic_junction(w, jc, kin, k, p_src):
 
 
 @njit(cache=True)
-def scatter(w, jc, ws, n, parity, kin, n_kin, mode, tc, src):
-    """Scatter every inner junction of the given parity (0: even, 1: odd) in place, the kinetic
-    junctions of that parity with their Borda-Carnot loss (src: :func:`scatter_even_lossy`)."""
+def scatter(b, n, parity, kin, n_kin, mode, tc):
+    """Scatter every inner junction of the given parity (0: even, 1: odd) of the tube in buffer b
+    in place, the kinetic junctions of that parity with their Borda-Carnot loss."""
     if parity == 0:
-        scatter_even(w, jc, ws, n, mode, tc, src)
+        scatter_even(b, n, mode, tc)
     else:
-        scatter_odd(w, jc, n, mode)
+        scatter_odd(b, n, mode)
+    w, jc, _ws, _src = buffer_views(b)
     for k in range(n_kin):
         if int(kin[k, K_J]) % 2 == parity:
             kinetic_junction(w, jc, kin, k, 0.0)
@@ -660,23 +607,24 @@ def section_pressures(w, n, out):
 
 
 @njit(cache=True)
-def run_with_flow_source(n_sec, area_split, jc, ws, kin, n_kin, mode, tc, alpha0, z0, zl, source_m3_s, lip_mode, rad_R,
-                         rad_L, kappa, w, rad_state, lip_flow, lip_pressure, stored):
-    """Drive the supraglottal tube (n_sec sections) by a prescribed glottal flow (an ideal flow
-    source at a closed glottis), for the tract-alone checks; z0, zl: rho c / A at the glottis and
-    the lips.  Writes the lip volume velocity, the lip pressure and the stored-energy measure."""
+def run_with_flow_source(n_sec, area_split, buf, kin, n_kin, mode, tc, alpha0, z0, zl, source_m3_s, lip_mode, rad_R,
+                         rad_L, kappa, rad_state, lip_flow, lip_pressure, stored):
+    """Drive the supraglottal tube (n_sec sections, at rest in its tube buffer buf, whose node
+    sources stay zero: no moving walls here) by a prescribed glottal flow (an ideal flow source at
+    a closed glottis), for the tract-alone checks; z0, zl: rho c / A at the glottis and the lips.
+    Writes the lip volume velocity, the lip pressure and the stored-energy measure."""
+    w, jc, _ws, _src = buffer_views(buf)
     a_last = jc[((n_sec - 1) % 2) * N_JC + J_ALR, (n_sec - 1) // 2] if n_sec > 1 else 1.0
-    src = np.zeros(jc.shape[1])  # no moving walls here
     for i in range(source_m3_s.shape[0]):
         # half-step 0: glottis junction, even inner junctions, lips if N is even
         w[W_OE, 0] = alpha0 * w[W_IE, 0] + z0 * source_m3_s[i]
-        scatter(w, jc, ws, n_sec, 0, kin, n_kin, mode, tc, src)
+        scatter(buf, n_sec, 0, kin, n_kin, mode, tc)
         if n_sec % 2 == 0:
             f, b = lips(w, n_sec, a_last, lip_mode, rad_R, rad_L, kappa, rad_state, 0.0)
             lip_flow[i] = (f - b) / zl
             lip_pressure[i] = f + b
         # half-step 1: odd junctions, lips if N is odd
-        scatter(w, jc, ws, n_sec, 1, kin, n_kin, mode, tc, src)
+        scatter(buf, n_sec, 1, kin, n_kin, mode, tc)
         if n_sec % 2 == 1:
             f, b = lips(w, n_sec, a_last, lip_mode, rad_R, rad_L, kappa, rad_state, 0.0)
             lip_flow[i] = (f - b) / zl

@@ -187,9 +187,9 @@ def impulse_response(af: AreaFunction, sr_Hz: float, n: int, params: TractParams
     p = np.zeros(src.size)
     e = np.zeros(src.size)
     rc = params.air_density_kg_m3 * params.sound_speed_m_s
-    K.run_with_flow_source(tube.n_sections, K.split(tube.area_m2), tube.jc, tube.zero_walls(), tube.kin, tube.n_kin,
+    K.run_with_flow_source(tube.n_sections, K.split(tube.area_m2), tube.kernel_buffer(), tube.kin, tube.n_kin,
                            tube.mode, tube.tc, tube.alpha_first, rc / tube.area_m2[0], rc / tube.area_m2[-1], src, LIP_MODES[lips], R, L,
-                           kappa, tube.zero_waves(), rad, u, p, e)  # fmt: skip
+                           kappa, rad, u, p, e)  # fmt: skip
     return {"lip_flow_m3_s": u, "lip_pressure_Pa": p, "stored": e, "tube": tube}
 
 

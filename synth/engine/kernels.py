@@ -71,7 +71,7 @@ N_OUT = 22
 PASS_THROUGH = ((O_XI02, DR_XI02), (O_PSI02, DR_PSI02), (O_STRAIN, DR_STRAIN), (O_ANGLE, DR_ANGLE), (O_CT, DR_CT),
                 (O_TA, DR_TA), (O_LCA, DR_LCA), (O_PCA, DR_PCA), (O_IA, DR_IA))  # fmt: skip
 
-# --- the rules' pre-pass: run_block's work array (N_PRE * PRE_CH,) --------------------------------
+# --- the rules' pre-pass: run_block's work array (PRE_SIZE,) -------------------------------------
 # The Titze & Story rules and the mechanics constants depend on the posture drive only, not on the
 # state of the folds or the tract, so run_block computes them ahead for PRE_CH samples at a time
 # (:func:`rules_ahead`): the same operations on the same interpolated drive, hence the same bits.
@@ -82,6 +82,7 @@ PRE_CH = 128
 N_RULES, N_MECH = 12, 8
 N_PRE = N_RULES + N_MECH
 N_PRE_IN = 6  # the interpolated drive of the rules, rows N_PRE .. N_PRE + 5 of the work array
+PRE_SIZE = (N_PRE + N_PRE_IN) * PRE_CH  #: the work array's length
 
 STATUS_OK = 0
 STATUS_GLOTTIS = 1
@@ -112,7 +113,7 @@ def drive_at(i, dt, drive_t0_s, drive_rate_Hz, m):
 @njit(cache=True, inline="always")
 def rules_ahead(i0, n, dt, drive, drive_t0_s, drive_rate_Hz, m, gc, pre):
     """The rules (GK.rules_of) and the mechanics constants (GK.mech_of) of global samples
-    i0 .. i0 + n - 1 (n <= PRE_CH) into pre (N_PRE * PRE_CH,): field f of sample i0 + k at
+    i0 .. i0 + n - 1 (n <= PRE_CH) into pre (PRE_SIZE,): field f of sample i0 + k at
     pre[f * PRE_CH + k] (Rules fields, then Mech fields)."""
     c = PRE_CH
     d = N_PRE * c  # the interpolated drive, after the outputs
@@ -182,7 +183,7 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
     the supraglottal areas at the drive rows (tract.articulation), taken up at each control step
     by tract.kernels.retune_tube; the kinetic junction, the lip radiation and the constriction's
     noise source follow the narrowest section.  Rows O_AMIN and O_PORAL are written then only.
-    pre (N_PRE * PRE_CH,): scratch of the rules' pre-pass (:func:`rules_ahead`).
+    pre (PRE_SIZE,): scratch of the rules' pre-pass (:func:`rules_ahead`).
     Returns (status, k): 0, or the code of the stage that went non-finite at block sample k.
     """
     sup_b, sup_kin, sup_area, rad_state, sup_tc, sup_iskin = sup
@@ -325,8 +326,12 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
         f_lip = 0.0
         b_lip = 0.0
         for par in range(2):  # even junctions, then odd; the far ends in the half-step of their parity
-            TK.buffer_scatter(sup_b, sup_w, sup_jc, sup_n, sup_mode, sup_tc, par)
-            TK.buffer_scatter(sub_b, sub_w, sub_jc, sub_n, sub_mode, sub_tc, par)
+            if par == 0:
+                TK.scatter_even(sup_b, sup_n, sup_mode, sup_tc)
+                TK.scatter_even(sub_b, sub_n, sub_mode, sub_tc)
+            else:
+                TK.scatter_odd(sup_b, sup_n, sup_mode)
+                TK.scatter_odd(sub_b, sub_n, sub_mode)
             for k in range(n_kin):  # row 0: the narrowest constriction, the one with a noise source
                 if int(sup_kin[k, TK.K_J]) % 2 == par:
                     if k == 0:

@@ -324,7 +324,7 @@ class KernelState:
         self.sub = (sub.kernel_buffer(), sub.area_m2.copy(), sub.area_m2.copy(), sub.tc, sub.is_kinetic.copy())
         self.mem = np.zeros(SK.N_MEM)
         self.mem[SK.M_JDRIVE] = -1.0
-        self.pre = np.zeros((SK.N_PRE + SK.N_PRE_IN) * SK.PRE_CH)  # the rules' pre-pass (scratch, not carried)
+        self.pre = np.zeros(SK.PRE_SIZE)  # the rules' pre-pass (scratch, not carried)
         rad_R, rad_L, kappa = tract.model.lip_constants(sup, sr, tp)
         rho_c = tp.air_density_kg_m3 * tp.sound_speed_m_s
         z_lung = rho_c / sub.area_m2[-1]
