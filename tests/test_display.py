@@ -13,7 +13,8 @@ def _axes():
 
 
 def _lit(ax):
-    return ax.images[0].get_array()[..., 3] > 0  # (rows, columns), row 0 at the top
+    (raster,) = [a for a in ax.get_children() if isinstance(a, display._Raster)]
+    return raster.get_array()[..., 3] > 0  # (rows, columns), row 0 at the top
 
 
 def test_a_constant_trace_is_one_pixel_row_from_its_first_to_its_last_sample():
