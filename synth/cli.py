@@ -71,9 +71,6 @@ def _cmd_posture(args) -> int:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
-    from .results.figure import prestart
-
-    prestart(args.threads)  # the figure worker, forked before the run's imports make the process big
     from .results.output import default_threads
     from .scenario.core import Scenario
 

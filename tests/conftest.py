@@ -9,18 +9,6 @@ matplotlib.use("Agg")
 sys.path.insert(0, os.path.dirname(__file__))
 
 
-@pytest.fixture(autouse=True)
-def _a_figure_worker_per_test():
-    """A pipelined run's figure worker (synth.results.figure) lives as long as its process: each
-    test's runs fork their own, so that it draws with the test's monkeypatches, and none outlives
-    the test."""
-    from synth.results import figure
-
-    figure.stop_worker()
-    yield
-    figure.stop_worker()
-
-
 @pytest.fixture
 def rng():
     """A seeded generator: every test that draws random numbers is reproducible."""

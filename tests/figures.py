@@ -34,12 +34,8 @@ def read_png(path) -> np.ndarray:
 
 
 def capture(monkeypatch) -> dict:
-    """Record every figure that synth.display saves from now on: {file name: Figure}.  A run's
-    figure is then drawn in the test's process (not by the figure worker, whose Figure would
-    stay there)."""
+    """Record every figure that synth.display saves from now on: {file name: Figure}."""
     from synth import display
-
-    monkeypatch.setattr("synth.results.figure.PROCESS", False)
 
     saved = {}
     real = display.save

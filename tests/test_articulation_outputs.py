@@ -31,8 +31,7 @@ def _write(tmp, name, text):
     cfg = config.load(path)
     saved = {}
     real = display.save
-    with pytest.MonkeyPatch.context() as mp:  # keep the Figure that write_run saves (drawn here, not by the worker)
-        mp.setattr("synth.results.figure.PROCESS", False)
+    with pytest.MonkeyPatch.context() as mp:  # keep the Figure that write_run saves
         mp.setattr(display, "save", lambda fig, p, *a, **k: (saved.setdefault(name, fig), real(fig, p, *a, **k))[1])
         res = output.write_run(tmp / name, cfg, progress=False)
     return tmp / name, res["model"], saved[name]

@@ -22,7 +22,6 @@ import zipfile
 import numpy as np
 
 from synth.cli import main
-from synth.results import figure
 from synth.results.io import lock_path
 
 # compile (or load) the kernels before the limit is set, so that numba's cache never meets it
@@ -96,7 +95,6 @@ def test_no_space_while_writing_audio_or_the_figure_is_one_line(tmp_path, monkey
     for target, name in (("synth.results.output.write_wav", "audio.wav"), ("synth.display.save", "figure.png")):
         with monkeypatch.context() as m:
             m.setattr(target, no_space)
-            figure.stop_worker()  # (the figure worker forked next draws with the patch)
             capsys.readouterr()
             assert main(["run", str(cfg), "-o", str(out), "--no-progress"]) == 2
         err = capsys.readouterr().err

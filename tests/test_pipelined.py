@@ -17,7 +17,7 @@ import pytest
 from synth.cli import main
 from synth.engine import kernels as SK
 from synth.engine import pipeline
-from synth.results import figure, output
+from synth.results import output
 from synth.scenario import config
 
 _WORKERS = ("synth-writer", "synth-prepare", "synth-wav")
@@ -38,25 +38,14 @@ def _no_worker_threads():
     return [t.name for t in threading.enumerate() if t.name in _WORKERS] == []
 
 
-def _pid_exists(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
-@pytest.mark.parametrize("worker", [True, False], ids=["figure-worker", "figure-here"])
-def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch, worker):
+def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch):
     _short_blocks(monkeypatch)
-    monkeypatch.setattr(figure, "PROCESS", worker)
     cfg = _cfg(tmp_path)
     files = {}
     for threads in ("1", "2"):
         out = tmp_path / f"out{threads}"
         assert main(["run", str(cfg), "-o", str(out), "--no-progress", "--threads", threads]) == 0
         files[threads] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
-        assert figure._alive() == (worker and threads == "2")  # the pipelined run's figure: by the worker
     assert sorted(files["1"]) == ["audio.wav", "figure.png", "run.json", "signals.npz"]
     for name in files["1"]:  # the figure too: drawn from the same envelopes, by the same code
         assert files["1"][name] == files["2"][name], name
@@ -123,7 +112,7 @@ def test_a_divergence_stops_the_pipelined_run_with_its_time_and_quantity(tmp_pat
         assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress", "--threads", threads]) != 0
         errors[threads] = capsys.readouterr().err
         assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
-        assert _no_worker_threads() and not figure._alive()  # the figure worker, drawing, is gone with the run
+        assert _no_worker_threads()
     assert errors["1"] == errors["2"]
     t_bad = (4410 + 7) / 44100  # the second block of 0.1 s at 44.1 kHz, its eighth sample
     assert "glottal flow" in errors["2"] and f"t={t_bad:.5f} s" in errors["2"]
@@ -137,64 +126,9 @@ def test_an_error_of_the_wav_thread_is_raised_after_the_figure(tmp_path, monkeyp
 
     monkeypatch.setattr(output, "write_wav", no_space)
     monkeypatch.setattr("synth.display.save", no_space)  # both fail: the WAV is named, as serially
-    figure.stop_worker()  # (the figure worker forked next draws with the patch)
     for threads in ("1", "2"):
         capsys.readouterr()
         assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress", "--threads", threads]) == 2
         assert capsys.readouterr().err.splitlines() == [
             f"synth: error: output folder {tmp_path / 'out'}: cannot write audio.wav (No space left on device)"]
         assert _no_worker_threads()
-
-
-def test_the_figure_workers_error_is_the_serial_runs_one_line_and_it_serves_on(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(figure, "PROCESS", True)
-    cfg = _cfg(tmp_path, 0.05)
-    assert main(["run", str(cfg), "-o", str(tmp_path / "ok"), "--no-progress"]) == 0
-    pid = figure._WORKER[0]
-    assert figure._alive() and pid != os.getpid()
-
-    def no_space(*a, **k):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-
-    monkeypatch.setattr("synth.display.save", no_space)
-    errors = {}
-    for threads in ("2", "1"):
-        figure.stop_worker()  # the next worker draws with the patch
-        capsys.readouterr()
-        assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress", "--threads", threads]) == 2
-        errors[threads] = capsys.readouterr().err
-        assert not (tmp_path / "out").exists()
-    assert errors["2"] == errors["1"] == (f"synth: error: output folder {tmp_path / 'out'}: cannot write figure.png "
-                                          "(No space left on device)\n")  # fmt: skip
-    assert not _pid_exists(pid)  # the first worker, stopped, is reaped
-    monkeypatch.undo()
-    monkeypatch.setattr(figure, "PROCESS", True)
-    figure.stop_worker()
-    for k in range(2):  # one worker draws run after run
-        assert main(["run", str(cfg), "-o", str(tmp_path / f"again{k}"), "--no-progress"]) == 0
-        pid = figure._WORKER[0] if k == 0 else pid
-        assert figure._WORKER[0] == pid
-    assert (tmp_path / "again1" / "figure.png").read_bytes() == (tmp_path / "ok" / "figure.png").read_bytes()
-
-
-def test_a_killed_figure_worker_is_an_error_naming_the_figure_and_the_next_run_forks_anew(tmp_path, monkeypatch, capsys):
-    import signal
-
-    monkeypatch.setattr(figure, "PROCESS", True)
-    cfg = _cfg(tmp_path, 0.05)
-    real = output.write_wav
-
-    def worker_killed(*a, **k):  # while the worker draws: killed from outside
-        os.kill(figure._WORKER[0], signal.SIGKILL)
-        return real(*a, **k)
-
-    monkeypatch.setattr(output, "write_wav", worker_killed)
-    capsys.readouterr()
-    assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress"]) == 2
-    assert capsys.readouterr().err.splitlines() == [
-        f"synth: error: output folder {tmp_path / 'out'}: cannot write figure.png (the figure worker ended without "
-        "drawing figure.png)"]  # fmt: skip
-    assert figure._WORKER is None and not (tmp_path / "out").exists()
-    monkeypatch.setattr(output, "write_wav", real)
-    assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress"]) == 0
-    assert figure._alive()
