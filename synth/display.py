@@ -199,6 +199,7 @@ class _Raster(Artist):
     def __init__(self, img: np.ndarray):
         super().__init__()
         self.img = img
+        self._rows_up = np.ascontiguousarray(img[::-1])  # Agg takes the bottom row first
 
     def get_array(self) -> np.ndarray:
         return self.img
@@ -209,7 +210,7 @@ class _Raster(Artist):
         b = self.axes.bbox
         gc = renderer.new_gc()
         self._set_gc_clip(gc)
-        renderer.draw_image(gc, int(round(b.x0)), int(round(b.y0)), self.img[::-1].copy())  # Agg: bottom row first
+        renderer.draw_image(gc, int(round(b.x0)), int(round(b.y0)), self._rows_up)
         gc.restore()
         self.stale = False
 

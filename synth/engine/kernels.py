@@ -111,6 +111,12 @@ def drive_at(i, dt, drive_t0_s, drive_rate_Hz, m):
 
 
 @njit(cache=True, inline="always")
+def drive_value(drive, j, w, col):
+    """Column ``col`` of the drive at the place (j, w) that :func:`drive_at` gives."""
+    return drive[j, col] + w * (drive[j + 1, col] - drive[j, col])
+
+
+@njit(cache=True, inline="always")
 def rules_ahead(i0, n, dt, drive, drive_t0_s, drive_rate_Hz, m, gc, pre):
     """The rules (GK.rules_of) and the mechanics constants (GK.mech_of) of global samples
     i0 .. i0 + n - 1 (n <= PRE_CH) into pre (PRE_SIZE,): field f of sample i0 + k at
@@ -119,12 +125,12 @@ def rules_ahead(i0, n, dt, drive, drive_t0_s, drive_rate_Hz, m, gc, pre):
     d = N_PRE * c  # the interpolated drive, after the outputs
     for k in range(n):
         j, w = drive_at(i0 + k, dt, drive_t0_s, drive_rate_Hz, m)
-        pre[d + k] = drive[j, DR_XI02] + w * (drive[j + 1, DR_XI02] - drive[j, DR_XI02])
-        pre[d + c + k] = drive[j, DR_STRAIN] + w * (drive[j + 1, DR_STRAIN] - drive[j, DR_STRAIN])
-        pre[d + 2 * c + k] = drive[j, DR_TA] + w * (drive[j + 1, DR_TA] - drive[j, DR_TA])
-        pre[d + 3 * c + k] = drive[j, DR_SMUC] + w * (drive[j + 1, DR_SMUC] - drive[j, DR_SMUC])
-        pre[d + 4 * c + k] = drive[j, DR_SLIG] + w * (drive[j + 1, DR_SLIG] - drive[j, DR_SLIG])
-        pre[d + 5 * c + k] = drive[j, DR_STA] + w * (drive[j + 1, DR_STA] - drive[j, DR_STA])
+        pre[d + k] = drive_value(drive, j, w, DR_XI02)
+        pre[d + c + k] = drive_value(drive, j, w, DR_STRAIN)
+        pre[d + 2 * c + k] = drive_value(drive, j, w, DR_TA)
+        pre[d + 3 * c + k] = drive_value(drive, j, w, DR_SMUC)
+        pre[d + 4 * c + k] = drive_value(drive, j, w, DR_SLIG)
+        pre[d + 5 * c + k] = drive_value(drive, j, w, DR_STA)
     for k in range(n):  # elementwise, rows a compile-time distance apart: vectorised
         r = GK.rules_of(pre[d + c + k], pre[d + 2 * c + k], pre[d + k], pre[d + 3 * c + k], pre[d + 4 * c + k],
                         pre[d + 5 * c + k], gc)  # fmt: skip
@@ -159,7 +165,7 @@ def interpolate_drive(i0, n, drive, drive_t0_s, drive_rate_Hz, sr, rows, cols, o
         j, w = drive_at(i0 + s, dt, drive_t0_s, drive_rate_Hz, m)
         for k in range(rows.size):
             c = cols[k]
-            out[rows[k], s] = drive[j, c] + w * (drive[j + 1, c] - drive[j, c])
+            out[rows[k], s] = drive_value(drive, j, w, c)
 
 
 # error_model="numpy": a division by zero gives inf or nan, which the loop's finiteness checks
@@ -240,8 +246,8 @@ def run_block(i0, n, drive, drive_t0_s, drive_rate_Hz, gc, gstate, sup, sub, con
         # ---- 1. posture drive at this sample (linear interpolation) -------------------------
         # (the drive of the rules: in their pre-pass, step 2)
         j, w = drive_at(i0 + s, dt, drive_t0_s, drive_rate_Hz, m)
-        a_pgo = drive[j, DR_APGO] + w * (drive[j + 1, DR_APGO] - drive[j, DR_APGO])
-        p_lung = drive[j, DR_PLUNG] + w * (drive[j + 1, DR_PLUNG] - drive[j, DR_PLUNG])
+        a_pgo = drive_value(drive, j, w, DR_APGO)
+        p_lung = drive_value(drive, j, w, DR_PLUNG)
 
         # ---- 1b. the conus elasticus opens with the folds (at the control rate) ------------------
         if j + j_off != j_prev and (n_conus > 0 or art):
