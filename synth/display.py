@@ -9,6 +9,7 @@ figure).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,9 +40,17 @@ def _figure(w: float, h: float, constrained: bool = True, dpi: int = 120) -> Fig
 
 def save(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` to ``path`` as PNG at the resolution it was drawn for, at zlib level 3: for
-    the run figure about the size of the default level 6 (within 1%) and 0.04 s quicker."""
+    the run figure about the size of the default level 6 (within 1%) and 0.04 s quicker.  A
+    :class:`RunFigure` unchanged since it was finished is written as drawn (the PNG that
+    Figure.savefig writes of a canvas, without drawing it again); any other figure is drawn."""
     path = Path(path)
-    fig.savefig(path, dpi=fig.dpi, pil_kwargs={"compress_level": 3})
+    if getattr(fig, "_run_figure_drawn", False) and not fig.stale:
+        from matplotlib.image import imsave
+
+        imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
+               pil_kwargs={"compress_level": 3})  # fmt: skip
+    else:
+        fig.savefig(path, dpi=fig.dpi, pil_kwargs={"compress_level": 3})
     return path
 
 
@@ -219,7 +228,7 @@ def _draw(ax, traces, dpi, xlim=None, ylim=None):
     """Traces rasterised at the axes' own pixel size and shown as one image: each pixel column
     spans the minimum to the maximum of the samples that fall in it (joined to its neighbours,
     at least ``lw`` points thick), the picture a stroked min/max envelope gives, without
-    matplotlib's path machinery (which took a third of the run figure's time), put on the
+    matplotlib's path machinery (which took a third of the run figure's time), and put on the
     canvas without resampling (:class:`_Raster`).
 
     traces: [(t, y, scale, colour, lw, label)], drawn in order; labelled ones get legend entries.
@@ -270,7 +279,7 @@ def _draw(ax, traces, dpi, xlim=None, ylim=None):
         mask = (rows >= top[None, :]) & (rows <= bot[None, :])
         img[:, c0:c1 + 1][mask] = np.round(np.array(to_rgba(colour)) * 255).astype(np.uint8)
     ax.add_artist(_Raster(img))
-    if ax.get_xlim() != (x0, x1):  # (a shared time axis is set on every panel at once: once is enough)
+    if ax.get_xlim() != (x0, x1):  # (set on every shared panel at once: once is enough)
         ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     for _, _, _, colour, lw, label in traces:
@@ -284,88 +293,203 @@ def traces(signals) -> dict:
     return {k: _envelope(t, np.asarray(v)) for k, v in signals.items()}
 
 
+def run_xlim(t_s) -> tuple | None:
+    """The run figure's time axis for traces at times ``t_s`` (matplotlib's 5 % margins)."""
+    t_s = np.asarray(t_s)
+    return _padded(float(t_s[0]), float(t_s[-1])) if t_s.size else None
+
+
+#: the run figure's signal panels: (key, scale, label), left column under the area function, right column
+RUN_LEFT = (("contact_area_m2", 1e4, "ca (cm²)"), ("glottal_area_m2", 1e4, "ga (cm²)"),
+            ("flow_m3_s", 1e3, "ug (L/s)"), ("dflow_m3_s2", 1.0, "dug (m³/s²)"))  # fmt: skip
+RUN_RIGHT = (("p_out_Pa", 1.0, "Po (Pa)"), ("p_mouth_Pa", 1.0, "Pm (Pa)"), ("p_epi_Pa", 1.0, "Pe (Pa)"),
+             ("p_glottis_Pa", 1.0, "Pg (Pa)"), ("p_sub_Pa", 1.0, "Ps (Pa)"))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RunFigureModel:
+    """What the run figure reads of a model (synth.engine.pipeline.Model).  ``stops``
+    (closing_s, release_s) of a scored run's score, None unscored; ``art_areas_m2`` (ART_TIMES,
+    sections) its supraglottal areas at ``art_t_s``."""
+
+    n_samples: int
+    sr_Hz: float
+    vowel: str
+    supra_area_m2: np.ndarray
+    section_length_m: float
+    stops: tuple | None = None
+    art_t_s: np.ndarray | None = None
+    art_areas_m2: np.ndarray | None = None
+
+
+def figure_model(model) -> RunFigureModel:
+    """The RunFigureModel of a Model (a RunFigureModel as it is)."""
+    if isinstance(model, RunFigureModel):
+        return model
+    stops = t = areas = None
+    if getattr(model, "score", None) is not None:
+        stops = tuple(tuple(s) for s in model.score.stops())
+        t = np.linspace(0.0, model.n_samples / model.sr_Hz, ART_TIMES)
+        areas = np.asarray(model.tube_areas(t), dtype=np.float64)
+    return RunFigureModel(int(model.n_samples), float(model.sr_Hz), str(model.config.get("vowel", "")),
+                          np.asarray(model.supra.area_m2, dtype=np.float64), float(model.supra.section_length_m),
+                          stops, t, areas)  # fmt: skip
+
+
+class RunFigure:
+    """The run figure (:func:`plot_run`) in two phases, so that most of it is drawn before the
+    run's signals exist:
+
+    * ``RunFigure(model, xlim, extra)`` lays out what the model, the time axis and the EMG
+      decide (the panels, their titles, axis labels and time ticks, the area function, the EMG
+      envelopes, a scored run's area image and colour bar) and :meth:`draw_static` draws it
+      into the figure's Agg canvas, each signal panel without its frame and value axis;
+    * :meth:`finish` adds what the signals decide (each panel's trace image, value range,
+      value ticks, value-axis label and the frame over them; the activations' legend; a scored
+      run's narrowest-area panel and its twin) and draws only those, panel by panel in
+      matplotlib's own order (by zorder), on top.
+
+    The pipelined run draws the first phase on a thread of its own while the synthesis runs
+    (synth.results.figure); the serial run calls the same two in turn: the same pixels.
+    :func:`save` writes the canvas as drawn.  The figure stays a complete matplotlib Figure:
+    changed afterwards (it is then stale), it is drawn again in one pass."""
+
+    def __init__(self, model, xlim, extra=None):
+        model = self.model = figure_model(model)
+        n_extra = 0 if extra is None else 2
+        self.scored = model.stops is not None
+        n_art = ART_ROWS if self.scored else 0
+        h = 9.0 + 2.6 * n_extra / 2 + ART_ROW_IN * n_art
+        fig = self.fig = _figure(11.0, h, constrained=False, dpi=RUN_DPI)  # a fixed layout: constrained layout costs a second draw
+        gs = fig.add_gridspec(5 + n_extra + n_art, 2, left=0.085, right=0.985, top=1 - 0.35 / h, bottom=0.5 / h,
+                              hspace=0.45, wspace=0.22)  # fmt: skip
+        self.xlim = xlim
+        self.pending = []  # (axes, traces of tr: [(key, scale, colour, lw, label)], ylim, legend kwargs)
+        self.art = None
+        self.drawn = False
+        light = []  # (axes, time labels under it)
+        if extra is not None:
+            ax = fig.add_subplot(gs[0, :])
+            _draw(ax, [(*_envelope(te, env, 3000), 1.0, MUSCLE_COLOURS.get(name, "k"), 0.9, name)
+                       for name, (te, env) in extra["envelopes"].items()], RUN_DPI, xlim=xlim)  # fmt: skip
+            ax.set_ylabel("EMG envelope\n(normalised)")
+            ax.set_title(extra.get("title", "EMG"), fontsize=9)
+            ax.legend(fontsize=7, ncol=6, loc="upper right")
+            ax.tick_params(labelbottom=False)
+            light.append((ax, False))
+            ax = fig.add_subplot(gs[1, :], sharex=ax)
+            if xlim is not None:
+                ax.set_xlim(*xlim)
+            ax.set_ylim(-0.05, 1.05)
+            ax.set_ylabel("activation")
+            self.pending.append((ax, [(f"activation_{m}", 1.0, MUSCLE_COLOURS[m], 0.9, m) for m in MUSCLE_COLOURS],
+                                 (-0.05, 1.05), {"fontsize": 7, "ncol": 5, "loc": "upper right"}))  # fmt: skip
+            light.append((ax, True))
+        if self.scored:
+            self.art = _articulation_panels(fig, gs, n_extra, model, xlim)
+        n_extra += n_art  # the panels below move down by the articulation's rows
+        # area function
+        ax = fig.add_subplot(gs[n_extra, 0])
+        a = model.supra_area_m2 * 1e4
+        x = np.arange(a.size + 1) * model.section_length_m * 100
+        ax.stairs(a, x, fill=True, color="0.6")
+        ax.set_xlabel("distance from glottis (cm)", fontsize=8)
+        ax.set_ylabel("area (cm²)")
+        ax.set_title("vocal tract at 0 s (scored)" if self.scored else f"vocal tract /{model.vowel}/",
+                     fontsize=9)  # fmt: skip
+        light.append((ax, True))
+        axes = []
+        for col, panels in ((0, RUN_LEFT), (1, RUN_RIGHT)):
+            first = n_extra + 1 if col == 0 else n_extra
+            for i, (key, scale, label) in enumerate(panels):
+                ax = fig.add_subplot(gs[first + i, col], sharex=axes[0] if axes else None)
+                if xlim is not None:
+                    ax.set_xlim(*xlim)
+                ax.set_ylabel(label, fontsize=8)
+                self.pending.append((ax, [(key, scale, "k", 0.5, None)], None, None))
+                light.append((ax, i == len(panels) - 1))  # time labels under the bottom panel of each column
+                axes.append(ax)
+        later = {id(p[0]) for p in self.pending}
+        for ax, xlabels in light:  # matplotlib's ticks off: light ones (the value axis's later where the signals set it)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            _light_xticks(ax, xlabels)
+            if id(ax) not in later:
+                _light_yticks(ax)
+        axes[3].set_xlabel("time (s)")
+        axes[-1].set_xlabel("time (s)")
+        for ax, *_ in self.pending:  # frame and value axis: drawn over the traces, with them
+            for s in ax.spines.values():
+                s.set_visible(False)
+            ax.yaxis.set_visible(False)
+        if self.art is not None:
+            for ax in self.art[:2]:  # the narrowest area and its place: drawn with the signals
+                ax.set_visible(False)
+
+    def draw_static(self) -> None:
+        """Phase one: draw what is laid out so far into the canvas."""
+        self.fig.canvas.draw()
+
+    def finish(self, tr) -> Figure:
+        """Phase two: the signals' part, from ``tr`` ({key: (t, y)} traces, decimated), drawn
+        on top of :meth:`draw_static`'s; returns the Figure."""
+        if self.drawn:
+            raise RuntimeError("RunFigure.finish: the figure is finished already")
+        renderer = self.fig.canvas.get_renderer()
+        for ax, specs, ylim, legend in self.pending:
+            before = set(ax.get_children())
+            _draw(ax, [(*tr[key], scale, colour, lw, label) for key, scale, colour, lw, label in specs], RUN_DPI,
+                  xlim=self.xlim, ylim=ylim)  # fmt: skip
+            _light_yticks(ax)
+            if legend is not None:
+                ax.legend(**legend)
+            for s in ax.spines.values():
+                s.set_visible(True)
+            ax.yaxis.set_visible(True)
+            new = set(ax.get_children()) - before | set(ax.spines.values()) | {ax.yaxis}
+            for artist in sorted((c for c in ax.get_children() if c in new), key=lambda c: c.get_zorder()):
+                artist.draw(renderer)
+        if self.art is not None:
+            ax, twin = self.art[:2]
+            _narrowest_area(ax, tr, self.model)
+            for a in (ax, twin):
+                a.set_visible(True)
+                a.draw(renderer)
+        self.drawn = True
+        self.fig.stale = False  # the canvas holds the whole figure (save writes it as drawn)
+        self.fig._run_figure_drawn = True
+        return self.fig
+
+
 def plot_run(tr, model, extra=None) -> Figure:
     """Laid out as TH2007 Fig. 7: left, the area function, contact area ca, glottal area ga,
     flow ug and its derivative dug; right, Po, Pm, Pe, Pg, Ps.  ``extra`` (EMG front end) adds
     the EMG envelopes and activations above, as Fig. 6.  ``tr``: {key: (t, y)} traces, already
-    decimated (:func:`traces`, or the disk sink's envelopes)."""
-    n_extra = 0 if extra is None else 2
-    scored = getattr(model, "score", None) is not None
-    n_art = ART_ROWS if scored else 0
-    h = 9.0 + 2.6 * n_extra / 2 + ART_ROW_IN * n_art
-    fig = _figure(11.0, h, constrained=False, dpi=RUN_DPI)  # a fixed layout: constrained layout costs a second draw
-    gs = fig.add_gridspec(5 + n_extra + n_art, 2, left=0.085, right=0.985, top=1 - 0.35 / h, bottom=0.5 / h,
-                          hspace=0.45, wspace=0.22)  # fmt: skip
-    t_all = np.asarray(tr["t_s"][0]) if "t_s" in tr else None
-    xlim = _padded(float(t_all[0]), float(t_all[-1])) if t_all is not None and t_all.size else None
-    if extra is not None:
-        ax = fig.add_subplot(gs[0, :])
-        _draw(ax, [(*_envelope(te, env, 3000), 1.0, MUSCLE_COLOURS.get(name, "k"), 0.9, name)
-                   for name, (te, env) in extra["envelopes"].items()], RUN_DPI, xlim=xlim)  # fmt: skip
-        ax.set_ylabel("EMG envelope\n(normalised)")
-        ax.set_title(extra.get("title", "EMG"), fontsize=9)
-        ax.legend(fontsize=7, ncol=6, loc="upper right")
-        ax.tick_params(labelbottom=False)
-        ax = fig.add_subplot(gs[1, :], sharex=ax)
-        _draw(ax, [(*tr[f"activation_{m}"], 1.0, MUSCLE_COLOURS[m], 0.9, m) for m in ("PCA", "CT", "TA", "LCA", "IA")],
-              RUN_DPI, xlim=xlim, ylim=(-0.05, 1.05))  # fmt: skip
-        ax.set_ylabel("activation")
-        ax.legend(fontsize=7, ncol=5, loc="upper right")
-    art_axes = _articulation_panels(fig, gs, n_extra, tr, model, xlim) if scored else []
-    n_extra += n_art  # the panels below move down by the articulation's rows
-    # area function
-    ax = fig.add_subplot(gs[n_extra, 0])
-    a = model.supra.area_m2 * 1e4
-    x = np.arange(a.size + 1) * model.supra.section_length_m * 100
-    ax.stairs(a, x, fill=True, color="0.6")
-    ax.set_xlabel("distance from glottis (cm)", fontsize=8)
-    ax.set_ylabel("area (cm²)")
-    ax.set_title("vocal tract at 0 s (scored)" if scored else f"vocal tract /{model.config.get('vowel', '')}/",
-                 fontsize=9)  # fmt: skip
-    left = [("contact_area_m2", 1e4, "ca (cm²)"), ("glottal_area_m2", 1e4, "ga (cm²)"),
-            ("flow_m3_s", 1e3, "ug (L/s)"), ("dflow_m3_s2", 1.0, "dug (m³/s²)")]  # fmt: skip
-    right = [("p_out_Pa", 1.0, "Po (Pa)"), ("p_mouth_Pa", 1.0, "Pm (Pa)"), ("p_epi_Pa", 1.0, "Pe (Pa)"),
-             ("p_glottis_Pa", 1.0, "Pg (Pa)"), ("p_sub_Pa", 1.0, "Ps (Pa)")]  # fmt: skip
-    axes = []
-    for i, (key, scale, label) in enumerate(left):
-        ax = fig.add_subplot(gs[n_extra + 1 + i, 0], sharex=axes[0] if axes else None)
-        _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
-        ax.set_ylabel(label, fontsize=8)
-        axes.append(ax)
-    for i, (key, scale, label) in enumerate(right):
-        ax = fig.add_subplot(gs[n_extra + i, 1], sharex=axes[0])
-        _draw(ax, [(*tr[key], scale, "k", 0.5, None)], RUN_DPI, xlim=xlim)
-        ax.set_ylabel(label, fontsize=8)
-        axes.append(ax)
-    first = 2 if extra is not None else 0  # fig.axes index of the area-function panel
-    first += len(art_axes)
-    bottom = {axes[3], axes[-1], fig.axes[first]} | ({fig.axes[1]} if extra is not None else set())
-    for ax in fig.axes:  # shared time axes: tick labels under the bottom panel of each column
-        if ax not in art_axes:  # the articulation's panels keep matplotlib's ticks (a log and a twin axis)
-            _light_ticks(ax, xlabels=ax in bottom)
-    axes[3].set_xlabel("time (s)")
-    axes[-1].set_xlabel("time (s)")
-    return fig
+    decimated (:func:`traces`, or the disk sink's envelopes).  Both phases of :class:`RunFigure`
+    in turn: the Figure is drawn, and :func:`save` writes it as drawn."""
+    fig = RunFigure(model, run_xlim(tr["t_s"][0]) if "t_s" in tr else None, extra)
+    fig.draw_static()
+    return fig.finish(tr)
 
 
-def _articulation_panels(fig, gs, row, tr, model, xlim) -> list:
+def _articulation_panels(fig, gs, row, model, xlim) -> list:
     """A scored run's tract over time, in two full-width rows from gridspec row ``row``: the
-    narrowest supraglottal area (log cm², from the run's ``min_tract_area_m2`` where the traces
-    have it) with the place of the narrowest section (distance from the glottis, twin axis), and
+    narrowest supraglottal area (log cm²; its line is the signals', :func:`_narrowest_area`) with
+    the place of the narrowest section (distance from the glottis, twin axis), and
     the area function as an image (time by distance from the glottis, colour log10 cm²), from
-    ``model.tube_areas`` at ART_TIMES times.  Closures (closing_s..release_s of
-    ``model.score.stops()``) are shaded, releases drawn as vertical lines.  Returns the axes."""
+    ``model.art_areas_m2`` (ART_TIMES times).  Closures (closing_s..release_s of ``model.stops``)
+    are shaded, releases drawn as vertical lines.  ``model``: a RunFigureModel.  Returns the axes."""
     from matplotlib.colors import Normalize
 
     dur = model.n_samples / model.sr_Hz
-    t = np.linspace(0.0, dur, ART_TIMES)
-    areas = model.tube_areas(t) * 1e4  # cm²
-    dz_cm = model.supra.section_length_m * 100
+    t = model.art_t_s
+    areas = model.art_areas_m2 * 1e4  # cm²
+    dz_cm = model.section_length_m * 100
     n_sec = areas.shape[1]
     from tract.articulation import narrowest
 
     place_cm = (narrowest(areas)[1] + 0.5) * dz_cm
-    stops = list(model.score.stops())
+    stops = list(model.stops)
     if xlim is None:
         xlim = _padded(0.0, dur)
 
@@ -377,13 +501,6 @@ def _articulation_panels(fig, gs, row, tr, model, xlim) -> list:
     for a, b in stops:
         ax.axvspan(a, b, color=CLOSURE_COLOUR, lw=0, zorder=0)
         ax.axvline(b, color=RELEASE_COLOUR, lw=1.0, zorder=1)
-    if "min_tract_area_m2" in tr:
-        tm, am = tr["min_tract_area_m2"]
-        tm, am = np.asarray(tm, dtype=np.float64), np.asarray(am, dtype=np.float64) * 1e4
-    else:
-        tm, am = t, areas.min(axis=1)
-    am = np.where(am > 0, am, np.nan)
-    ax.plot(tm, am, color="k", lw=0.9, label="narrowest area", zorder=3)
     ax.set_yscale("log")
     ax.yaxis.set_minor_locator(NullLocator())  # minor ticks: a third of this panel's drawing time
     ax.set_xlim(*xlim)
@@ -423,46 +540,71 @@ def _articulation_panels(fig, gs, row, tr, model, xlim) -> list:
     return [ax, twin, ax2, cax]
 
 
-def _light_ticks(ax, xlabels=True, nx=6, ny=4, fontsize=7):
-    """Tick marks as one line collection per axis and their labels as plain texts, with the axis
-    labels placed beside them.  matplotlib's own ticks are two lines and two texts each, set up
-    for every tick of every panel: they took most of the run figure's time."""
-    from matplotlib.collections import LineCollection
+def _narrowest_area(ax, tr, model) -> None:
+    """The narrowest supraglottal area over time (log cm²) into the articulation's first panel:
+    the run's ``min_tract_area_m2`` where the traces have it, else from ``model.art_areas_m2``."""
+    if "min_tract_area_m2" in tr:
+        tm, am = tr["min_tract_area_m2"]
+        tm, am = np.asarray(tm, dtype=np.float64), np.asarray(am, dtype=np.float64) * 1e4
+    else:
+        tm, am = model.art_t_s, model.art_areas_m2.min(axis=1) * 1e4
+    am = np.where(am > 0, am, np.nan)
+    ax.plot(tm, am, color="k", lw=0.9, label="narrowest area", zorder=3)
+
+
+def _tick_labels(lim, n):
+    """(values, labels) of about ``n`` ticks over ``lim`` (MaxNLocator, ScalarFormatter)."""
     from matplotlib.ticker import ScalarFormatter
 
+    lo, hi = min(lim), max(lim)
+    vals = [v for v in MaxNLocator(n).tick_values(lo, hi) if lo - 1e-9 * (hi - lo) <= v <= hi + 1e-9 * (hi - lo)]
+    fmt = ScalarFormatter(useOffset=False)
+    fmt.create_dummy_axis()
+    fmt.axis.set_view_interval(lo, hi)
+    fmt.axis.set_data_interval(lo, hi)
+    return vals, (fmt.format_ticks(vals) if vals else [])
+
+
+# Tick marks as one line collection per axis and their labels as plain texts, with the axis labels
+# placed beside them: matplotlib's own ticks are two lines and two texts each, set up for every tick
+# of every panel, and took most of the run figure's time.  (matplotlib's default length and pad of
+# 3.5 points; its own ticks set off with ax.set_xticks([]) / ax.set_yticks([]).)
+_TICK_LENGTH_PT, _TICK_PAD_PT = 3.5, 3.5
+
+
+def _light_xticks(ax, xlabels=True, n=6, fontsize=7):
+    """Light time ticks (labelled when ``xlabels``), the x-axis label placed under them."""
+    from matplotlib.collections import LineCollection
+
     fig = ax.figure
-    pos = ax.get_position()
-    w_pt = pos.width * fig.get_figwidth() * 72.0
-    h_pt = pos.height * fig.get_figheight() * 72.0
-    length, pad = 3.5, 3.5  # points, matplotlib's defaults
-    labels_x = labels_y = []
-    ticks = {}
-    for which, n, lim in (("x", nx, ax.get_xlim()), ("y", ny, ax.get_ylim())):
-        lo, hi = min(lim), max(lim)
-        vals = [v for v in MaxNLocator(n).tick_values(lo, hi) if lo - 1e-9 * (hi - lo) <= v <= hi + 1e-9 * (hi - lo)]
-        fmt = ScalarFormatter(useOffset=False)
-        fmt.create_dummy_axis()
-        fmt.axis.set_view_interval(lo, hi)
-        fmt.axis.set_data_interval(lo, hi)
-        ticks[which] = (vals, fmt.format_ticks(vals) if vals else [])
-    ax.set_xticks([])
-    ax.set_yticks([])
-    xv, xl = ticks["x"]
-    yv, yl = ticks["y"]
-    xt, yt = ax.get_xaxis_transform(), ax.get_yaxis_transform()  # (data, axes) and (axes, data)
+    h_pt = ax.get_position().height * fig.get_figheight() * 72.0
+    length, pad = _TICK_LENGTH_PT, _TICK_PAD_PT
+    xv, xl = _tick_labels(ax.get_xlim(), n)
+    xt = ax.get_xaxis_transform()  # (data, axes)
     ax.add_collection(LineCollection([[(v, 0.0), (v, -length / h_pt)] for v in xv], colors="k", linewidths=0.8,
                                      transform=xt, clip_on=False), autolim=False)  # fmt: skip
-    ax.add_collection(LineCollection([[(0.0, v), (-length / w_pt, v)] for v in yv], colors="k", linewidths=0.8,
-                                     transform=yt, clip_on=False), autolim=False)  # fmt: skip
     if xlabels:
         for v, text in zip(xv, xl):
             ax.text(v, -(length + pad) / h_pt, text, transform=xt, ha="center", va="top", fontsize=fontsize)
+    ax.xaxis.set_label_coords(0.5, -(length + pad + (1.3 * fontsize if xlabels else 0.0) + 4.0) / h_pt)
+    ax.xaxis.label.set_va("top")
+
+
+def _light_yticks(ax, n=4, fontsize=7):
+    """Light value ticks with their labels, the y-axis label placed beside the widest."""
+    from matplotlib.collections import LineCollection
+
+    fig = ax.figure
+    w_pt = ax.get_position().width * fig.get_figwidth() * 72.0
+    length, pad = _TICK_LENGTH_PT, _TICK_PAD_PT
+    yv, yl = _tick_labels(ax.get_ylim(), n)
+    yt = ax.get_yaxis_transform()  # (axes, data)
+    ax.add_collection(LineCollection([[(0.0, v), (-length / w_pt, v)] for v in yv], colors="k", linewidths=0.8,
+                                     transform=yt, clip_on=False), autolim=False)  # fmt: skip
     for v, text in zip(yv, yl):
         ax.text(-(length + pad) / w_pt, v, text, transform=yt, ha="right", va="center", fontsize=fontsize)
     label_w = 0.6 * fontsize * max((len(t) for t in yl), default=1)  # width of the widest label (points)
     ax.yaxis.set_label_coords(-(length + pad + label_w + 4.0) / w_pt, 0.5)
-    ax.xaxis.set_label_coords(0.5, -(length + pad + (1.3 * fontsize if xlabels else 0.0) + 4.0) / h_pt)
-    ax.xaxis.label.set_va("top")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from synth import display
 
@@ -42,3 +43,28 @@ def test_an_envelope_fills_between_its_minimum_and_maximum_and_joins_its_columns
     jump = [c for c in range(1, W) if rows(c).size and rows(c - 1).size and rows(c)[0] < rows(c - 1)[0] - 5]
     assert len(jump) == 1 and rows(jump[0])[-1] >= rows(jump[0] - 1)[0]  # the jump is drawn, not a gap
     assert [h.get_label() for h in ax.get_legend_handles_labels()[0]] == ["band"]
+
+
+@pytest.mark.parametrize("case", ["emg", "scored"])
+def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pixel(case):
+    """RunFigure draws what the model decides first and the signals' part on top; drawn again in
+    one pass (matplotlib's own order over the same artists), the canvas is the same."""
+    from synth.engine import pipeline
+    from synth.scenario import config
+
+    raw = {"duration_s": 0.2, "activation": {"CT": 0.1, "TA": 0.25, "LCA": 0.5, "IA": 0.5}}
+    if case == "scored":
+        raw.update(vowel="aa", constriction=[{"place": "labial", "closing_s": 0.05, "release_s": 0.12,
+                                              "area_m2": 0.0}])  # fmt: skip
+    res = pipeline.synthesize(config.resolve(raw))
+    tr = display.traces(res.signals)
+    extra = None
+    if case == "emg":
+        te = np.linspace(0.0, 0.2, 400)
+        extra = {"title": "EMG", "envelopes": {m: (te, 0.5 + 0.4 * np.sin(2 * np.pi * (k + 1) * te / 0.2))
+                                               for k, m in enumerate(("CT", "TA", "LCA"))}}  # fmt: skip
+    fig = display.plot_run(tr, res.model, extra=extra)
+    two_phases = np.array(fig.canvas.buffer_rgba())
+    assert not fig.stale and (two_phases[..., :3] < 128).any()  # finished, and something dark drawn
+    fig.canvas.draw()
+    assert np.array_equal(two_phases, np.array(fig.canvas.buffer_rgba()))

@@ -1,5 +1,6 @@
 """The pipelined run (``synth run``, the default on two cores: signals.npz written on a second
-thread while the next block is synthesised, audio.wav while the figure is drawn) against the
+thread while the next block is synthesised, the figure's first phase drawn on a third, audio.wav
+while the figure is finished) against the
 serial one (``--threads 1``): the same files byte for byte, the same one-line errors, and no
 thread left running after an error.  Short runs cut into blocks of 0.1 s, so that several
 blocks are in flight; about 10 s in all."""
@@ -9,6 +10,7 @@ from __future__ import annotations
 import errno
 import functools
 import os
+import sys
 import threading
 
 import numpy as np
@@ -17,10 +19,10 @@ import pytest
 from synth.cli import main
 from synth.engine import kernels as SK
 from synth.engine import pipeline
-from synth.results import output
+from synth.results import figure, output
 from synth.scenario import config
 
-_WORKERS = ("synth-writer", "synth-prepare", "synth-wav")
+_WORKERS = ("synth-writer", "synth-prepare", "synth-wav", "synth-figure")
 
 
 def _short_blocks(monkeypatch):
@@ -38,18 +40,56 @@ def _no_worker_threads():
     return [t.name for t in threading.enumerate() if t.name in _WORKERS] == []
 
 
-def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch):
+SCORED = ('duration_s = 0.3\nvowel = "aa"\n[[constriction]]\nplace = "labial"\nclosing_s = 0.1\nrelease_s = 0.2\n'
+          "area_m2 = 0.0\n")  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ["static", "scored", "emg"])
+def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch, case):
     _short_blocks(monkeypatch)
-    cfg = _cfg(tmp_path)
+    if case == "emg":  # the bundled |hi-hi-hi|: the figure's EMG panels
+        args = []
+        expect = ["audio.wav", "emg.npz", "emg_log.txt", "figure.png", "run.json", "signals.npz"]
+    else:
+        cfg = _cfg(tmp_path)
+        if case == "scored":  # the articulation's panels, and events.TextGrid
+            cfg.write_text(SCORED)
+        args = [str(cfg)]
+        expect = ["audio.wav", "figure.png", "run.json", "signals.npz"] + (["events.TextGrid"] if case == "scored" else [])
+    switch = sys.getswitchinterval()
     files = {}
     for threads in ("1", "2"):
         out = tmp_path / f"out{threads}"
-        assert main(["run", str(cfg), "-o", str(out), "--no-progress", "--threads", threads]) == 0
+        assert main(["run", *args, "-o", str(out), "--no-progress", "--threads", threads]) == 0
         files[threads] = {p.name: p.read_bytes() for p in sorted(out.iterdir())}
-    assert sorted(files["1"]) == ["audio.wav", "figure.png", "run.json", "signals.npz"]
+    assert sorted(files["1"]) == sorted(expect)
     for name in files["1"]:  # the figure too: drawn from the same envelopes, by the same code
         assert files["1"][name] == files["2"][name], name
     assert _no_worker_threads()
+    assert sys.getswitchinterval() == switch  # put back after the figure's first phase
+
+
+def test_an_error_of_the_figures_first_phase_on_its_thread_is_the_serial_runs_one_line(tmp_path, monkeypatch,
+                                                                                        capsys):
+    cfg = _cfg(tmp_path, 0.05)
+    seen = []
+
+    def broken(*a, **k):
+        seen.append(threading.current_thread().name)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(figure, "_phase_one", broken)
+    switch = sys.getswitchinterval()
+    errors = {}
+    for threads in ("1", "2"):
+        capsys.readouterr()
+        assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress", "--threads", threads]) == 2
+        errors[threads] = capsys.readouterr().err
+        assert not (tmp_path / "out").exists() and _no_worker_threads()
+    assert seen == ["MainThread", "synth-figure"]  # serial: after the run; pipelined: beside it
+    assert errors["1"] == errors["2"] == (f"synth: error: output folder {tmp_path / 'out'}: cannot write figure.png "
+                                          "(No space left on device)\n")  # fmt: skip
+    assert sys.getswitchinterval() == switch
 
 
 def test_the_python_api_gives_the_same_signals_on_either_path():
@@ -112,7 +152,7 @@ def test_a_divergence_stops_the_pipelined_run_with_its_time_and_quantity(tmp_pat
         assert main(["run", str(cfg), "-o", str(tmp_path / "out"), "--no-progress", "--threads", threads]) != 0
         errors[threads] = capsys.readouterr().err
         assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml"]
-        assert _no_worker_threads()
+        assert _no_worker_threads()  # the figure's thread, drawing beside the run, has ended with it
     assert errors["1"] == errors["2"]
     t_bad = (4410 + 7) / 44100  # the second block of 0.1 s at 44.1 kHz, its eighth sample
     assert "glottal flow" in errors["2"] and f"t={t_bad:.5f} s" in errors["2"]

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
+from .figure import RunFigureJob
 from .io import atomic_output_folder, write_json, writing
 from .npzstream import NpzStream
 from ..engine.pipeline import KERNEL_ROWS, SIGNAL_KEYS, build_model, run, signal_keys, signal_row
@@ -150,10 +151,13 @@ class DiskSink:
             hi[:, first + 1:last] = seg.max(axis=2)
         self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(out[KERNEL_ROWS["p_out_Pa"]]))))
 
+    def figure_times(self) -> np.ndarray:
+        """The times of the envelopes' bins (their starts, s): known before the run."""
+        return np.arange(self.lo.shape[1]) * self.bin / self.sr_Hz
+
     def envelopes(self) -> dict:
-        """{key: (t, y)} min/max envelopes for the figure (times at the bin starts)."""
-        t0 = np.arange(self.lo.shape[1]) * self.bin / self.sr_Hz
-        tt = np.repeat(t0, 2)
+        """{key: (t, y)} min/max envelopes for the figure (times at the bin starts, each twice)."""
+        tt = np.repeat(self.figure_times(), 2)
         out = {"t_s": (tt, tt.copy())}
         for j, k in enumerate(self.keys[1:]):
             out[k] = (tt, np.stack([self.lo[j], self.hi[j]], axis=1).ravel().astype(np.float64))
@@ -283,19 +287,20 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
     temporary folder returning one, called after ``extra_files``) is added to run.json;
     ``figure_extra`` is passed to the figure (EMG panels); ``model`` is the model already built
     from ``cfg`` and ``activation`` (synth.Scenario passes its own).  ``threads``
-    (:func:`run_threads`): 2 writes signals.npz on a second thread as the blocks come and
-    audio.wav while the figure is drawn; 1 writes everything in turn.  The files are the same
+    (:func:`run_threads`): 2 writes signals.npz on a second thread as the blocks come, draws
+    the figure's first phase on a third during the run (synth.results.figure) and writes
+    audio.wav while the figure is finished; 1 writes everything in turn.  The files are the same
     bytes either way, and an error is the same one line."""
-    from .. import display
-
     threads = run_threads(threads)
     if model is None:
         model = build_model(cfg, activation)
-    with atomic_output_folder(out, force) as tmp:
+    with atomic_output_folder(out, force) as tmp, contextlib.ExitStack() as stack:
         # a write that fails (a full disk, a file-size limit) is one line naming OUT and the file
         with writing(out, "signals.npz"):
             sink = DiskSink(tmp / "signals.npz", model.n_samples, model.sr_Hz, signal_keys(model))
-            try:
+            try:  # the figure's first phase beside the run (pipelined), or all of it after the run
+                figure = RunFigureJob(model, sink.figure_times(), figure_extra, thread=threads != 1)
+                stack.callback(figure.abort)  # whatever stops the run, the figure's thread ends with it
                 summary = run(model, sink, progress=progress, threads=threads)
                 sink.close()
             except BaseException:
@@ -312,9 +317,8 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
         else:  # the WAV (numpy and libsndfile, without the GIL) while the figure is drawn
             wav = _in_thread(audio)
         try:
-            figure = display.plot_run(sink.envelopes(), model, extra=figure_extra)
             with writing(out, "figure.png"):
-                display.save(figure, tmp / "figure.png")
+                figure.finish(sink.envelopes(), tmp / "figure.png")
         except BaseException as exc:
             if threads != 1:  # no thread left running; the WAV's error first, as in the serial order
                 try:
