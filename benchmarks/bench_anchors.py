@@ -70,7 +70,7 @@ def ours(repeat):
         bench._tiled_emg(tmpp / "emg60.csv", 25)
         bench._config_60s(tmpp / "cfg60.toml", 60.0)
         t60 = median_time(lambda: bench._time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long"),
-                          max(1, repeat // 2))  # fmt: skip
+                          repeat)  # fmt: skip
     return {"synthesis_10s_rtf": 10.0 / t10, "hihihi_with_outputs_rtf": 2.4 / th, "run_60s_with_outputs_rtf": 60.0 / t60,
             "sr_Hz": 44100}  # fmt: skip
 

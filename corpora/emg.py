@@ -9,6 +9,7 @@ short (see corpora._lengths and docs/reliability.md).
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import math
@@ -87,7 +88,7 @@ class EmgRecording:
 # reading
 # ----------------------------------------------------------------------------------------------
 def read(path: str | Path, *, sample_rate_Hz: float | None = None,
-         max_values: int | None = MAX_EMG_VALUES) -> EmgRecording:
+         max_values: int | None = MAX_EMG_VALUES, threads: int = 1) -> EmgRecording:
     """Read an EMG file by its extension (.csv, .tsv/.txt, .wav, .mat, .edf, .bdf).
 
     ``sample_rate_Hz`` is needed for CSV/TSV files without a time column and for .mat files
@@ -102,6 +103,9 @@ def read(path: str | Path, *, sample_rate_Hz: float | None = None,
     dimensions, CSV/TSV from the file size and the length of its first rows (counted exactly
     near the limit).  The whole recording is held in memory as float64 (see
     docs/reliability.md, "Long recordings").
+
+    ``threads = 2`` parses a large CSV/TSV in two halves at once (:func:`corpora.numtext.parse`:
+    the same values); 1, the default, on the calling thread alone.
     """
     path = Path(path)
     if not path.exists():
@@ -117,6 +121,8 @@ def read(path: str | Path, *, sample_rate_Hz: float | None = None,
         raise ParameterError(f"{path}: the file is empty")
     reader = {"csv": _read_delimited, "tsv": _read_delimited, "wav": _read_wav, "mat": _read_mat,
               "edf": _read_edf, "bdf": _read_edf}[ext]  # fmt: skip
+    if reader is _read_delimited:
+        return reader(path, sample_rate_Hz, max_values, threads)
     return reader(path, sample_rate_Hz, max_values)
 
 
@@ -214,26 +220,33 @@ def _check_delimited_size(path: Path, rate, limit) -> None:
     _lengths.check_size(path, rows, ncol, sr, limit, estimated=estimated)
 
 
-def _read_delimited(path: Path, rate, max_values=None):
+def _read_delimited(path: Path, rate, max_values=None, threads: int = 1):
     _check_delimited_size(path, rate, max_values)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError:
-        raise ParameterError(f"{path}: not UTF-8 text") from None
+    raw = path.read_bytes().removeprefix(codecs.BOM_UTF8)
+    if raw.isascii() and b"\r" not in raw:  # the text is its bytes: no decoding (nor encoding for the parser)
+        text, nl_, hash_ = raw, b"\n", b"#"
+    else:  # as read_text(encoding="utf-8-sig") reads it: line ends made "\n"
+        try:
+            text = raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+        except UnicodeDecodeError:
+            raise ParameterError(f"{path}: not UTF-8 text") from None
+        nl_, hash_ = "\n", "#"
+    del raw
     # the header is the first line that is neither blank nor a comment; the data follow it
     pos = 0
     first = None
     while pos < len(text):
-        nl = text.find("\n", pos)
+        nl = text.find(nl_, pos)
         end = len(text) if nl < 0 else nl
         line = text[pos:end]
         pos = end + 1
-        if line.strip() and not line.lstrip().startswith("#"):
-            first = line.rstrip("\r")
+        if line.strip() and not line.lstrip().startswith(hash_):
+            first = line if isinstance(line, str) else line.decode("ascii")
             break
     if first is None:
         raise ParameterError(f"{path}: no data rows (only comments or blank lines)")
     body = text[pos:]
+    del text
     delim = _delimiter(first, path)
     header = [h.strip() for h in next(csv.reader([first], delimiter=delim))]
 
@@ -248,23 +261,25 @@ def _read_delimited(path: Path, rate, max_values=None):
         raise ParameterError(f"{path}: the first row must name the channels (e.g. time,PCA,CT,TA,LCA)")
     if len(set(h.lower() for h in header)) != len(header):
         raise ParameterError(f"{path}: duplicate column names in the header {header}")
-    vals = _fast_numeric(body, delim, len(header))
+    vals = _fast_numeric(body, delim, len(header), threads)
     if vals is None:  # not a clean numeric table: the careful parser finds and names the problem
+        body = body if isinstance(body, str) else body.decode("ascii")
         lines = [first] + [ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
         vals = _careful_numeric(path, rows, header)
     return _delimited_recording(path, vals, header, rate)
 
 
-def _fast_numeric(body: str, delim: str, ncol: int):
+def _fast_numeric(body, delim: str, ncol: int, threads: int = 1):
     """All data rows at once: by :mod:`corpora.numtext` when the text is plain, else by numpy's C
     parser (``numpy.loadtxt``: comment and blank lines skipped); None if anything is irregular
-    (then the careful parser names the problem)."""
-    if not body.strip() or any(c in body for c in "\"'"):
+    (then the careful parser names the problem).  ``body``: str, or ASCII bytes."""
+    quotes = '"\'' if isinstance(body, str) else (b'"', b"'")
+    if not body or body.isspace() or any(c in body for c in quotes):  # (isspace stops at the first non-space)
         return None
     from . import numtext
 
-    vals = numtext.parse(body, delim, ncol)  # the plain case, in one compiled pass
+    vals = numtext.parse(body, delim, ncol, threads)  # the plain case, in one compiled pass
     if vals is not None:
         return vals
     import warnings
@@ -272,7 +287,8 @@ def _fast_numeric(body: str, delim: str, ncol: int):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            vals = np.loadtxt(io.StringIO(body), delimiter=delim, comments="#", ndmin=2, dtype=np.float64)
+            text = body if isinstance(body, str) else body.decode("ascii")
+            vals = np.loadtxt(io.StringIO(text), delimiter=delim, comments="#", ndmin=2, dtype=np.float64)
         except (ValueError, TypeError):
             return None
     if vals.ndim != 2 or vals.shape[1] != ncol or vals.shape[0] == 0:

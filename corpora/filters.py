@@ -78,7 +78,7 @@ def _zpk_to_sos(z, p, k) -> np.ndarray:
     return sos
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sosfilt(sos, x, zi, y):
     """Direct form II transposed, section by section (scipy.signal.sosfilt); zi (n, 2) is
     updated in place."""

@@ -138,18 +138,50 @@ def parse_table(buf, delim, ncol, pow10, out):
     return OK, rows
 
 
-def parse(text: str, delim: str, ncol: int):
-    """The table (rows, ncol) of a plain numeric text, or None if it is not plain."""
+#: a text of at least this many bytes is parsed in two halves on two threads, when allowed
+SPLIT_BYTES = 1 << 20
+
+
+def _parse_part(buf, delim: int, ncol: int):
+    """(status, the rows (rows, ncol)) of a part of the text that starts at a line's start."""
+    bound = int(np.count_nonzero(buf == delim)) + int(np.count_nonzero(buf == _LF)) + 1
+    out = np.empty(bound)
+    status, rows = parse_table(buf, np.uint8(delim), ncol, _POW10, out)
+    return status, out[: rows * ncol].reshape(rows, ncol)
+
+
+def parse(text, delim: str, ncol: int, threads: int = 1):
+    """The table (rows, ncol) of a plain numeric text (str, or ASCII bytes), or None if it is
+    not plain.  With
+    ``threads = 2`` a text of :data:`SPLIT_BYTES` or more is cut at the line end nearest its
+    middle and the halves are parsed at once (parse_table runs without the GIL): each number is
+    parsed alone, so the table is the same to the bit."""
     try:
-        raw = text.encode("ascii")
+        raw = text.encode("ascii") if isinstance(text, str) else bytes(text)
     except UnicodeEncodeError:
+        return None
+    if not raw.isascii():
         return None
     if len(delim) != 1:
         return None
     buf = np.frombuffer(raw, dtype=np.uint8)
-    bound = int(np.count_nonzero(buf == ord(delim))) + int(np.count_nonzero(buf == _LF)) + 1
-    out = np.empty(bound)
-    status, rows = parse_table(buf, np.uint8(ord(delim)), ncol, _POW10, out)
-    if status != OK or rows == 0:
+    d = ord(delim)
+    cut = raw.find(b"\n", buf.size // 2) + 1 if threads >= 2 and buf.size >= SPLIT_BYTES else 0
+    if cut > 0:
+        import threading
+
+        box = {}
+        second = threading.Thread(target=lambda: box.update(r=_parse_part(buf[cut:], d, ncol)), name="corpora-parse")
+        second.start()
+        first = _parse_part(buf[:cut], d, ncol)
+        second.join()
+        if "r" not in box:  # (the thread failed: memory, say) the text is parsed in one piece
+            parts = [_parse_part(buf, d, ncol)]
+        else:
+            parts = [first, box["r"]]
+    else:
+        parts = [_parse_part(buf, d, ncol)]
+    if any(status != OK for status, _ in parts):
         return None
-    return out[: rows * ncol].reshape(rows, ncol)
+    table = parts[0][1] if len(parts) == 1 else np.concatenate([t for _, t in parts])
+    return table if table.shape[0] else None

@@ -189,11 +189,42 @@ def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=EmgProcessing.bandpass_Hz,
     return np.maximum(y, 0.0)
 
 
+def _envelopes(channels: dict, sr_Hz: float, bandpass_Hz, lowpass_Hz, threads: int = 1) -> dict:
+    """{muscle: :func:`envelope`} of raw channels {muscle: samples}; with ``threads = 2`` the
+    channels are shared between the calling thread and a second one (the filters run without
+    the GIL).  Each channel alone, by the same code either way: the same values."""
+    names = list(channels)
+    if threads < 2 or len(names) < 2:
+        return {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in names}
+    import threading
+
+    half = names[: len(names) // 2]
+    box = {}
+
+    def first():
+        try:
+            box["r"] = {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in half}
+        except BaseException as exc:  # noqa: BLE001 -- raised on the calling thread
+            box["e"] = exc
+
+    t = threading.Thread(target=first, name="corpora-envelope")
+    t.start()
+    try:
+        rest = {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in names[len(half):]}
+    finally:
+        t.join()
+    if "e" in box:
+        raise box["e"]
+    return {m: (box["r"][m] if m in box["r"] else rest[m]) for m in names}
+
+
 def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, mapping=None,
-                lung_channel: str | None = None, **settings) -> EmgActivation:
+                lung_channel: str | None = None, threads: int = 1, **settings) -> EmgActivation:
     """Activations of the five muscles from a recording (see the module docstring), processed as
     ``processing`` says (an :class:`EmgProcessing`; default its defaults), or as the settings
-    given by name (``kind="raw"``, ``hold={"IA": 0.35}``, ...; ``mapping`` is ``channels``)."""
+    given by name (``kind="raw"``, ``hold={"IA": 0.35}``, ...; ``mapping`` is ``channels``).
+    ``threads = 2`` filters the raw channels on two threads (the same values); 1, the default,
+    on the calling thread alone."""
     if processing is None:
         if mapping is not None:
             settings["channels"] = mapping
@@ -222,14 +253,19 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     n_out = max(2, int(np.floor(rec.duration_s * rate_Hz)) + 1)
     t_out = rec.t0_s + np.arange(n_out) / rate_Hz
     env_out, act_out, kinds = {}, {}, {}
-    for m, j in sorted(assigned.items(), key=lambda kv: kv[1]):
+    order = sorted(assigned.items(), key=lambda kv: kv[1])
+    for m, j in order:  # every channel checked first, in order
+        x = rec.data[:, j]
+        if np.ptp(x) == 0:
+            raise ParameterError(f"{rec.path}: channel {rec.channels[j]!r} ({m}) is constant ({x[0]!r}): no EMG in it")
+        kinds[m] = kind if kind != "auto" else ("raw" if np.any(x < 0) else "envelope")
+    raw_env = _envelopes({m: rec.data[:, j] for m, j in order if kinds[m] == "raw"}, rec.sr_Hz, bandpass_Hz,
+                         envelope_lowpass_Hz, threads)  # fmt: skip
+    for m, j in order:
         x = rec.data[:, j]
         name = rec.channels[j]
-        if np.ptp(x) == 0:
-            raise ParameterError(f"{rec.path}: channel {name!r} ({m}) is constant ({x[0]!r}): no EMG in it")
-        k = kind if kind != "auto" else ("raw" if np.any(x < 0) else "envelope")
-        kinds[m] = k
-        env = envelope(x, rec.sr_Hz, bandpass_Hz, envelope_lowpass_Hz) if k == "raw" else np.asarray(x, dtype=np.float64)
+        k = kinds[m]
+        env = raw_env[m] if k == "raw" else np.asarray(x, dtype=np.float64)
         if normalise == "mvc":
             scale = mvc[m]
         else:

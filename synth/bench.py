@@ -64,12 +64,12 @@ def _time_run(emg, cfg, out: Path, threads: int | None = None) -> tuple[float, d
     from .results import output
     from .scenario import emgrun
 
-    t0 = time.perf_counter()
-    c, rec, act = emgrun.resolve_inputs(emg, cfg)
-    t1 = time.perf_counter()
-    with output.default_threads(threads):
+    with output.default_threads(threads):  # (the EMG read and filtered on as many threads)
+        t0 = time.perf_counter()
+        c, rec, act = emgrun.resolve_inputs(emg, cfg)
+        t1 = time.perf_counter()
         res = emgrun.write_emg_run(out, c, act, rec=rec, force=True, progress=False)
-    t2 = time.perf_counter()
+        t2 = time.perf_counter()
     k = res["timing"]
     split = {"emg_s": t1 - t0, "posture_s": k["posture_s"], "glottis_tract_s": k["audio_s"],
              "collect_s": k["io_s"]}  # fmt: skip
@@ -84,8 +84,8 @@ def _time_run(emg, cfg, out: Path, threads: int | None = None) -> tuple[float, d
 
 
 def _time_memory(emg, cfg) -> float:
-    """Wall time of the same EMG run synthesised in memory (EMG reading and processing,
-    posture, glottis and tract; only p_out_Pa kept, no file written), serial."""
+    """Wall time of the same EMG run synthesised in memory (EMG reading and processing, at the
+    default threads; posture, glottis and tract, serial; only p_out_Pa kept, no file written)."""
     from .engine import pipeline
     from .scenario import emgrun
 

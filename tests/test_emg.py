@@ -165,6 +165,74 @@ def test_plain_numeric_text_parses_as_numpy_does(rng, fmt, exact):
             assert np.all(np.abs(got - ref) <= 2 * np.spacing(np.abs(ref)))
 
 
+def test_a_large_text_parsed_in_two_halves_is_the_same_table_and_refused_alike(rng, monkeypatch):
+    """threads = 2 cuts the text at the line end nearest its middle and parses the halves at
+    once: the same doubles, blank and comment lines skipped on either side of the cut, and an
+    irregular line in either half refuses the whole text."""
+    from corpora import numtext
+
+    monkeypatch.setattr(numtext, "SPLIT_BYTES", 1000)  # (the default, 1 MB, is the same path)
+    vals = rng.standard_normal((500, 4)) * 100
+    for eol in ("\n", "\r\n"):
+        lines = _table_text(vals, lambda x: f"{x:.6g}", ",", eol).split(eol)
+        lines[250:250] = ["# a comment at the middle", "", "   "]
+        text = eol.join(lines)
+        mid = len(text) // 2
+        assert "#" in text[mid - 200:mid + 200]  # the cut falls among the skipped lines
+        one, two = numtext.parse(text, ",", 4), numtext.parse(text, ",", 4, threads=2)
+        assert one is not None and one.shape == (500, 4)
+        np.testing.assert_array_equal(one, two)
+        for at in (10, -10):  # an irregular line in the first or the second half
+            bad = lines.copy()
+            bad[at] = "1,2,x,4"
+            assert numtext.parse(eol.join(bad), ",", 4, threads=2) is None
+    assert not any(t.name == "corpora-parse" for t in __import__("threading").enumerate())
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_csv_reads_the_same_with_any_line_ends_a_bom_or_a_non_ascii_comment(tmp_path, rng, threads, monkeypatch):
+    """A plain ASCII file is parsed from its bytes; CR LF or CR line ends, a UTF-8 BOM or a
+    non-ASCII comment take the decoded text: the same recording either way."""
+    from corpora import numtext
+
+    monkeypatch.setattr(numtext, "SPLIT_BYTES", 100)  # (threads = 2 cuts even this small file)
+    vals = np.round(rng.standard_normal((200, 3)), 6)
+    t = np.arange(200) / 1000.0
+    rows = [f"{a:.4f},{b},{c},{d}" for a, (b, c, d) in zip(t, vals)]
+    plain = "time,CT,TA,LCA\n" + "\n".join(rows) + "\n"
+    variants = {"plain": plain.encode(), "crlf": plain.replace("\n", "\r\n").encode(),
+                "cr": plain.replace("\n", "\r").encode(), "bom": b"\xef\xbb\xbf" + plain.encode(),
+                "comment": ("# séance 1, µV\n" + plain).encode("utf-8")}  # fmt: skip
+    got = {}
+    for name, raw in variants.items():
+        path = tmp_path / f"{name}.csv"
+        path.write_bytes(raw)
+        got[name] = read_emg(path, threads=threads)
+    for name, rec in got.items():
+        assert tuple(rec.channels) == ("CT", "TA", "LCA") and rec.sr_Hz == pytest.approx(1000.0), name
+        np.testing.assert_array_equal(rec.data, got["plain"].data, err_msg=name)
+    (tmp_path / "latin1.csv").write_bytes(("# s\xe9ance\n" + plain).encode("latin-1"))
+    with pytest.raises(ParameterError, match="not UTF-8 text"):
+        read_emg(tmp_path / "latin1.csv", threads=threads)
+
+
+def test_raw_channels_filtered_on_two_threads_give_the_same_activations(rng):
+    data = rng.standard_normal((8000, 4)) * np.linspace(0.2, 1.0, 8000)[:, None]
+    rec = EmgRecording(data, ["PCA", "CT", "TA", "LCA"], 4000.0)
+    one = activations(rec, hold={"IA": 0.35})
+    two = activations(rec, hold={"IA": 0.35}, threads=2)
+    for m in one.activation:
+        np.testing.assert_array_equal(one.activation[m], two.activation[m])
+    for m in one.envelope:
+        np.testing.assert_array_equal(one.envelope[m], two.envelope[m])
+    assert one.log == two.log
+    bad = data.copy()
+    bad[:, 2] = 1.0  # a constant channel: the same one line on either path
+    for threads in (1, 2):
+        with pytest.raises(ParameterError, match="channel 'TA' \\(TA\\) is constant"):
+            activations(EmgRecording(bad, ["PCA", "CT", "TA", "LCA"], 4000.0), hold={"IA": 0.35}, threads=threads)
+
+
 def test_plain_numeric_text_skips_blank_and_comment_lines_and_refuses_the_rest():
     from corpora import numtext
 

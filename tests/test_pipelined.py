@@ -22,7 +22,8 @@ from synth.engine import pipeline
 from synth.results import figure, output
 from synth.scenario import config
 
-_WORKERS = ("synth-writer", "synth-prepare", "synth-wav", "synth-figure")
+_WORKERS = ("synth-writer", "synth-prepare", "synth-wav", "synth-figure", "synth-hash", "corpora-parse",
+            "corpora-envelope")
 
 
 def _short_blocks(monkeypatch):

@@ -71,9 +71,9 @@ def default_threads(threads=None):
         DEFAULT_THREADS = saved
 
 
-def _in_thread(fn):
-    """Start ``fn()`` on a thread; returns a function that waits for it (however often
-    interrupted) and returns its value or raises its error."""
+def _in_thread(fn, name: str = "synth-wav"):
+    """Start ``fn()`` on a thread (``name``); returns a function that waits for it (however
+    often interrupted) and returns its value or raises its error (each time it is called)."""
     import threading
 
     box = {}
@@ -84,7 +84,7 @@ def _in_thread(fn):
         except BaseException as exc:  # noqa: BLE001 -- raised again by result()
             box["error"] = exc
 
-    th = threading.Thread(target=target, name="synth-wav", daemon=True)
+    th = threading.Thread(target=target, name=name, daemon=True)
     th.start()
 
     def result():

@@ -11,6 +11,7 @@ normalised envelopes and the activations at the processing rate) and ``emg_log.t
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 from pathlib import Path
@@ -67,10 +68,14 @@ def resolve_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=N
     changes = {key: cfgmod.emg_setting(key, value, option) for option, key, value in overrides if value is not None}
     processing = dataclasses.replace(cfgmod.emg_processing(raw.get("emg", {}), origin), **changes)
     emg_cfg = processing.to_table()
+    from ..results.output import run_threads
+
+    threads = run_threads()  # (synth run --threads 1: the EMG read and filtered on one thread too)
     with translated():
-        rec = recording if recording is not None else corpora.read_emg(emg_path, sample_rate_Hz=processing.sample_rate_Hz)
+        rec = recording if recording is not None else corpora.read_emg(emg_path, sample_rate_Hz=processing.sample_rate_Hz,
+                                                                       threads=threads)  # fmt: skip
         lung_channel = raw.get("lungs", {}).get("channel") if isinstance(raw.get("lungs"), dict) else None
-        act = corpora.activations(rec, processing, lung_channel=lung_channel)
+        act = corpora.activations(rec, processing, lung_channel=lung_channel, threads=threads)
     raw = dict(raw)
     raw.setdefault("duration_s", round(act.duration_s, 6))
     if raw["duration_s"] > act.duration_s + 1e-9:
@@ -149,6 +154,12 @@ def activation_table(act) -> posture.Activation:
     return posture.Activation.from_arrays(t, **act.activation)
 
 
+def _now(fn):
+    """``fn()`` now; returns a function that gives its value (output._in_thread's, serially)."""
+    value = fn()
+    return lambda: value
+
+
 def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=None) -> dict:
     """Write the run folder of an EMG run (``synth run``'s outputs, emg.npz and emg_log.txt);
     ``model``: the model already built from cfg and the activations (synth.Scenario's)."""
@@ -157,7 +168,12 @@ def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=
     stored = cfg["emg"]["file"] == STORED_RECORDING
     if stored and rec is None:
         raise InputError("a run made from a recording in memory needs the recording to write it")
-    digest = None if stored else sha256(cfg["emg"]["file"])
+    digest = None
+    if not stored:  # the EMG file's hash for run.json: on a thread of its own beside the run (pipelined)
+        def hashing():
+            return sha256(cfg["emg"]["file"])
+
+        digest = output._in_thread(hashing, "synth-hash") if output.run_threads() == 2 else _now(hashing)
     if rec is None:
         with translated():
             rec = corpora.read_emg(cfg["emg"]["file"], sample_rate_Hz=cfg["emg"].get("sample_rate_Hz"))
@@ -180,15 +196,20 @@ def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=
         title += " (RECONSTRUCTED from TH2007 Fig. 6, not a recording)"
     fig_extra = {"envelopes": {m: (t_rel, e) for m, e in act.envelope.items()}, "title": title}
     def extra_provenance(tmp: Path):
-        sha = sha256(tmp / STORED_RECORDING) if stored else digest  # a stored recording: its emg.npz
+        sha = sha256(tmp / STORED_RECORDING) if stored else digest()  # a stored recording: its emg.npz
         return {"emg_input": {"file": cfg["emg"]["file"], "sha256": sha, "channels": list(rec.channels),
                               "sample_rate_Hz": rec.sr_Hz, "t0_s": rec.t0_s, "kinds": act.kind, "held": act.held,
                               "log": act.log}}  # fmt: skip
 
     record = dict(cfg, activation=f"from the EMG ({STORED_RECORDING})")  # run.json: not the [activation] defaults
-    res = output.write_run(
-        out, record, force=force, progress=progress, activation=activation_table(act), extra_files=extra_files,
-        extra_provenance=extra_provenance, figure_extra=fig_extra, model=model,
-    )  # fmt: skip
+    try:
+        res = output.write_run(
+            out, record, force=force, progress=progress, activation=activation_table(act), extra_files=extra_files,
+            extra_provenance=extra_provenance, figure_extra=fig_extra, model=model,
+        )  # fmt: skip
+    finally:  # after an error of the run too: the hashing thread ends with it (its own error is the run's, or moot)
+        if digest is not None:
+            with contextlib.suppress(Exception):
+                digest()
     res["config"] = cfg
     return res
