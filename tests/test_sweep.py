@@ -189,3 +189,23 @@ def test_bad_experiment_files_name_the_key(tmp_path, text, message):
     r = sweep(p, "-o", tmp_path / "o", check=False)
     assert r.returncode == 2 and message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_sweeps_emg_runs_read_and_filter_the_emg_on_one_thread(tmp_path, monkeypatch):
+    """A sweep's worker uses one core: its EMG runs read and filter the EMG with threads = 1 even
+    where a run folder's default is 2 (the pipelined run of a two-core machine)."""
+    import corpora
+    from synth.results import output
+    from synth.sweep import experiments
+
+    seen = []
+    real_read, real_act = corpora.read_emg, corpora.activations
+    monkeypatch.setattr(corpora, "read_emg", lambda *a, **k: (seen.append(("read", k.get("threads"))), real_read(*a, **k))[1])
+    monkeypatch.setattr(corpora, "activations", lambda *a, **k: (seen.append(("filter", k.get("threads"))),
+                                                                  real_act(*a, **k))[1])  # fmt: skip
+    exp = experiments.load_experiment(small(tmp_path))
+    run = experiments.design_runs(exp)[0]
+    with output.default_threads(2):
+        experiments.build_run(exp, run["factors"], origin="test")
+        assert output.run_threads() == 2  # (put back after the sweep's run)
+    assert seen == [("read", 1), ("filter", 1)]

@@ -172,7 +172,10 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
         return cfgmod.resolve(check, origin), None, None
     if is_emg:
         emg_path = None if base["emg"] == "bundled" else base["emg"]
-        cfg, _, act = emgrun.resolve_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
+        from ..results.output import default_threads
+
+        with default_threads(1):  # a sweep's runs are serial, the EMG's reading and filtering too (one core each)
+            cfg, _, act = emgrun.resolve_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
         return cfg, emgrun.activation_table(act), emg_peaks(act)
     cfg = cfgmod.resolve(raw, origin)
     return cfg, None, emg_peaks(None)
