@@ -49,7 +49,9 @@ def resolve_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=N
     """(config, recording, EmgActivation) for an EMG run; nothing is written.
 
     ``raw`` (a configuration mapping, e.g. from run.json) may stand in for ``config_path``;
-    ``recording`` (a corpora.EmgRecording in memory) for the file ``emg_path``."""
+    ``recording`` (a corpora.EmgRecording in memory) for the file ``emg_path``.  The EMG is read
+    and filtered on as many threads as a run folder is written with (output.run_threads: 2 on
+    two cores or more; ``output.default_threads(1)`` or ``synth run --threads 1``: one)."""
     bundled = emg_path is None and recording is None
     emg_path = Path(emg_path) if emg_path is not None else corpora.HIHIHI_EMG
     if config_path is None and bundled and raw is None:
