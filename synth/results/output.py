@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,29 @@ def default_threads(threads=None):
         yield
     finally:
         DEFAULT_THREADS = saved
+
+
+def release_freed_memory() -> None:
+    """Give the memory that the run's threads freed back to the system (glibc's malloc_trim;
+    nothing elsewhere).  The blocks' buffers (about 8 MB each) are freed into the malloc arenas
+    of the threads that made them, which keep them resident: after a 60-s run about 45 MB,
+    which the figure and the WAV then came on top of."""
+    global _malloc_trim
+    if _malloc_trim is None:
+        _malloc_trim = False
+        if sys.platform.startswith("linux"):
+            try:
+                import ctypes
+
+                _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
+                _malloc_trim.argtypes = [ctypes.c_size_t]
+            except (OSError, AttributeError):  # (not glibc: musl has no malloc_trim)
+                pass
+    if _malloc_trim:
+        _malloc_trim(0)
+
+
+_malloc_trim = None
 
 
 def _in_thread(fn, name: str = "synth-wav"):
@@ -294,6 +318,7 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
     threads = run_threads(threads)
     if model is None:
         model = build_model(cfg, activation)
+    release_freed_memory()  # what reading the EMG freed (its text, the parser's tables)
     with atomic_output_folder(out, force) as tmp, contextlib.ExitStack() as stack:
         # a write that fails (a full disk, a file-size limit) is one line naming OUT and the file
         with writing(out, "signals.npz"):
@@ -306,6 +331,7 @@ def write_run(out, cfg: dict, *, force: bool = False, progress: bool | None = No
             except BaseException:
                 sink.abort()
                 raise
+        release_freed_memory()  # the run's block buffers, before the figure and the WAV
 
         def audio():
             return write_wav(tmp / "audio.wav", sink.p_out_chunks(), sink.p_out_peak, model.sr_Hz)
