@@ -57,13 +57,19 @@ def _config_60s(path: Path, seconds: float) -> Path:
 
 
 def _time_run(emg, cfg, out: Path, threads: int | None = None) -> tuple[float, dict]:
-    """Wall time of an EMG run to disk, and its split: EMG reading and processing, posture,
+    """Wall time of an EMG run to disk, into a new folder ``out`` (the last run's deleted first,
+    outside the timing: an overwrite with ``--force`` also deletes the old result, 0.04 s for
+    60 s), and its split: EMG reading and processing, posture,
     glottis + tract kernel, collecting the signals (serial: writing them; pipelined: waiting for
     the writer thread), writing the outputs after the synthesis; pipelined also ``writer_s``, the
     writer thread's time, overlapped with the synthesis (not part of the sum)."""
+    import shutil
+
     from .results import output
     from .scenario import emgrun
 
+    if out.exists():  # each run writes a new folder: deleting the last one's 0.2 GB (0.04 s) is not timed
+        shutil.rmtree(out)
     with output.default_threads(threads):  # (the EMG read and filtered on as many threads)
         t0 = time.perf_counter()
         c, rec, act = emgrun.resolve_inputs(emg, cfg)
