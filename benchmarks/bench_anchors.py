@@ -69,8 +69,12 @@ def ours(repeat):
         tmpp = Path(tmp)
         bench._tiled_emg(tmpp / "emg60.csv", 25)
         bench._config_60s(tmpp / "cfg60.toml", 60.0)
-        t60 = median_time(lambda: bench._time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long"),
-                          repeat)  # fmt: skip
+
+        def run60():  # the run's own wall time (the last run's folder is deleted before it, untimed)
+            return bench._time_run(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long")[0]
+
+        run60()
+        t60 = statistics.median(run60() for _ in range(repeat))
     return {"synthesis_10s_rtf": 10.0 / t10, "hihihi_with_outputs_rtf": 2.4 / th, "run_60s_with_outputs_rtf": 60.0 / t60,
             "sr_Hz": 44100}  # fmt: skip
 

@@ -224,13 +224,13 @@ def _read_delimited(path: Path, rate, max_values=None, threads: int = 1):
     _check_delimited_size(path, rate, max_values)
     raw = path.read_bytes().removeprefix(codecs.BOM_UTF8)
     if raw.isascii() and b"\r" not in raw:  # the text is its bytes: no decoding (nor encoding for the parser)
-        text, nl_, hash_ = raw, b"\n", b"#"
+        text, nl_ = raw, b"\n"
     else:  # as read_text(encoding="utf-8-sig") reads it: line ends made "\n"
         try:
             text = raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
         except UnicodeDecodeError:
             raise ParameterError(f"{path}: not UTF-8 text") from None
-        nl_, hash_ = "\n", "#"
+        nl_ = "\n"
     del raw
     # the header is the first line that is neither blank nor a comment; the data follow it
     pos = 0
@@ -240,8 +240,9 @@ def _read_delimited(path: Path, rate, max_values=None, threads: int = 1):
         end = len(text) if nl < 0 else nl
         line = text[pos:end]
         pos = end + 1
-        if line.strip() and not line.lstrip().startswith(hash_):
-            first = line if isinstance(line, str) else line.decode("ascii")
+        line = _as_str(line)  # (str's whitespace: bytes' has no \x1c-\x1f)
+        if line.strip() and not line.lstrip().startswith("#"):
+            first = line
             break
     if first is None:
         raise ParameterError(f"{path}: no data rows (only comments or blank lines)")
@@ -263,11 +264,16 @@ def _read_delimited(path: Path, rate, max_values=None, threads: int = 1):
         raise ParameterError(f"{path}: duplicate column names in the header {header}")
     vals = _fast_numeric(body, delim, len(header), threads)
     if vals is None:  # not a clean numeric table: the careful parser finds and names the problem
-        body = body if isinstance(body, str) else body.decode("ascii")
+        body = _as_str(body)
         lines = [first] + [ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim))
         vals = _careful_numeric(path, rows, header)
     return _delimited_recording(path, vals, header, rate)
+
+
+def _as_str(text) -> str:
+    """The text of ``text``: a str as it is, ASCII bytes decoded."""
+    return text if isinstance(text, str) else text.decode("ascii")
 
 
 def _fast_numeric(body, delim: str, ncol: int, threads: int = 1):
@@ -287,8 +293,7 @@ def _fast_numeric(body, delim: str, ncol: int, threads: int = 1):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            text = body if isinstance(body, str) else body.decode("ascii")
-            vals = np.loadtxt(io.StringIO(text), delimiter=delim, comments="#", ndmin=2, dtype=np.float64)
+            vals = np.loadtxt(io.StringIO(_as_str(body)), delimiter=delim, comments="#", ndmin=2, dtype=np.float64)
         except (ValueError, TypeError):
             return None
     if vals.ndim != 2 or vals.shape[1] != ncol or vals.shape[0] == 0:

@@ -152,15 +152,14 @@ def _parse_part(buf, delim: int, ncol: int):
 
 def parse(text, delim: str, ncol: int, threads: int = 1):
     """The table (rows, ncol) of a plain numeric text (str, or ASCII bytes), or None if it is
-    not plain.  With
-    ``threads = 2`` a text of :data:`SPLIT_BYTES` or more is cut at the line end nearest its
-    middle and the halves are parsed at once (parse_table runs without the GIL): each number is
-    parsed alone, so the table is the same to the bit."""
+    not plain.  With ``threads = 2`` a text of :data:`SPLIT_BYTES` or more is cut after the first
+    line end at or past its middle and the halves are parsed at once (parse_table runs without
+    the GIL): each number is parsed alone, so the table is the same to the bit."""
     try:
         raw = text.encode("ascii") if isinstance(text, str) else bytes(text)
     except UnicodeEncodeError:
         return None
-    if not raw.isascii():
+    if not raw.isascii():  # (bytes given)
         return None
     if len(delim) != 1:
         return None
@@ -168,17 +167,14 @@ def parse(text, delim: str, ncol: int, threads: int = 1):
     d = ord(delim)
     cut = raw.find(b"\n", buf.size // 2) + 1 if threads >= 2 and buf.size >= SPLIT_BYTES else 0
     if cut > 0:
-        import threading
+        from ._threads import beside
 
-        box = {}
-        second = threading.Thread(target=lambda: box.update(r=_parse_part(buf[cut:], d, ncol)), name="corpora-parse")
-        second.start()
-        first = _parse_part(buf[:cut], d, ncol)
-        second.join()
-        if "r" not in box:  # (the thread failed: memory, say) the text is parsed in one piece
-            parts = [_parse_part(buf, d, ncol)]
-        else:
-            parts = [first, box["r"]]
+        second = beside(lambda: _parse_part(buf[cut:], d, ncol), "corpora-parse")
+        try:
+            first = _parse_part(buf[:cut], d, ncol)
+        finally:
+            rest = second()  # (waited for even when the first half failed; its own error, if any, raised)
+        parts = [first, rest]
     else:
         parts = [_parse_part(buf, d, ncol)]
     if any(status != OK for status, _ in parts):

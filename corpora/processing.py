@@ -191,31 +191,28 @@ def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=EmgProcessing.bandpass_Hz,
 
 def _envelopes(channels: dict, sr_Hz: float, bandpass_Hz, lowpass_Hz, threads: int = 1) -> dict:
     """{muscle: :func:`envelope`} of raw channels {muscle: samples}; with ``threads = 2`` the
-    channels are shared between the calling thread and a second one (the filters run without
-    the GIL).  Each channel alone, by the same code either way: the same values."""
+    first half of the channels is filtered on a second thread while the caller filters the rest
+    (the filters run without the GIL).  Each channel alone, by the same code either way: the same
+    values; an error is the first channel's, as in turn."""
     names = list(channels)
+
+    def some(ms):
+        return {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in ms}
+
     if threads < 2 or len(names) < 2:
-        return {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in names}
-    import threading
+        return some(names)
+    from ._threads import beside
 
     half = names[: len(names) // 2]
-    box = {}
-
-    def first():
-        try:
-            box["r"] = {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in half}
-        except BaseException as exc:  # noqa: BLE001 -- raised on the calling thread
-            box["e"] = exc
-
-    t = threading.Thread(target=first, name="corpora-envelope")
-    t.start()
+    first = beside(lambda: some(half), "corpora-envelope")
     try:
-        rest = {m: envelope(channels[m], sr_Hz, bandpass_Hz, lowpass_Hz) for m in names[len(half):]}
-    finally:
-        t.join()
-    if "e" in box:
-        raise box["e"]
-    return {m: (box["r"][m] if m in box["r"] else rest[m]) for m in names}
+        rest = some(names[len(half):])
+    except BaseException:
+        first()  # the first half's error comes first; else this one
+        raise
+    out = first()
+    out.update(rest)
+    return {m: out[m] for m in names}
 
 
 def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, mapping=None,
@@ -254,16 +251,21 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     t_out = rec.t0_s + np.arange(n_out) / rate_Hz
     env_out, act_out, kinds = {}, {}, {}
     order = sorted(assigned.items(), key=lambda kv: kv[1])
-    for m, j in order:  # every channel checked first, in order
-        x = rec.data[:, j]
-        if np.ptp(x) == 0:
-            raise ParameterError(f"{rec.path}: channel {rec.channels[j]!r} ({m}) is constant ({x[0]!r}): no EMG in it")
+    constant = [m for m, j in order if np.ptp(rec.data[:, j]) == 0]
+    # the raw channels' envelopes first, at once (threads = 2), up to the first constant channel,
+    # where the loop below stops as it did channel by channel: the same first error
+    names = [m for m, _ in order]
+    upto = names[: names.index(constant[0])] if constant else names
+    for m in upto:
+        x = rec.data[:, assigned[m]]
         kinds[m] = kind if kind != "auto" else ("raw" if np.any(x < 0) else "envelope")
-    raw_env = _envelopes({m: rec.data[:, j] for m, j in order if kinds[m] == "raw"}, rec.sr_Hz, bandpass_Hz,
+    raw_env = _envelopes({m: rec.data[:, assigned[m]] for m in upto if kinds[m] == "raw"}, rec.sr_Hz, bandpass_Hz,
                          envelope_lowpass_Hz, threads)  # fmt: skip
     for m, j in order:
         x = rec.data[:, j]
         name = rec.channels[j]
+        if m in constant:
+            raise ParameterError(f"{rec.path}: channel {name!r} ({m}) is constant ({x[0]!r}): no EMG in it")
         k = kinds[m]
         env = raw_env[m] if k == "raw" else np.asarray(x, dtype=np.float64)
         if normalise == "mvc":

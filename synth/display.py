@@ -467,7 +467,12 @@ def plot_run(tr, model, extra=None) -> Figure:
     the EMG envelopes and activations above, as Fig. 6.  ``tr``: {key: (t, y)} traces, already
     decimated (:func:`traces`, or the disk sink's envelopes).  Both phases of :class:`RunFigure`
     in turn: the Figure is drawn, and :func:`save` writes it as drawn."""
-    fig = RunFigure(model, run_xlim(tr["t_s"][0]) if "t_s" in tr else None, extra)
+    if "t_s" in tr:
+        xlim = run_xlim(tr["t_s"][0])
+    else:  # the time axis spans the traces (it is laid out, with its ticks, before they are drawn)
+        spans = [np.asarray(t) for t, _ in tr.values() if np.asarray(t).size]
+        xlim = _padded(min(float(t[0]) for t in spans), max(float(t[-1]) for t in spans)) if spans else None
+    fig = RunFigure(model, xlim, extra)
     fig.draw_static()
     return fig.finish(tr)
 

@@ -45,10 +45,13 @@ def test_an_envelope_fills_between_its_minimum_and_maximum_and_joins_its_columns
     assert [h.get_label() for h in ax.get_legend_handles_labels()[0]] == ["band"]
 
 
-@pytest.mark.parametrize("case", ["emg", "scored"])
-def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pixel(case):
+@pytest.mark.parametrize("case", ["static", "emg", "scored", "no-time-key"])
+def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pixel(case, tmp_path):
     """RunFigure draws what the model decides first and the signals' part on top; drawn again in
-    one pass (matplotlib's own order over the same artists), the canvas is the same."""
+    one pass (matplotlib's own order over the same artists), the canvas is the same, and save()
+    writes the canvas as drawn (the PNG that savefig writes of a redrawn figure)."""
+    from matplotlib.image import imread
+
     from synth.engine import pipeline
     from synth.scenario import config
 
@@ -58,6 +61,8 @@ def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pi
                                               "area_m2": 0.0}])  # fmt: skip
     res = pipeline.synthesize(config.resolve(raw))
     tr = display.traces(res.signals)
+    if case == "no-time-key":  # the time axis then comes from the traces themselves
+        del tr["t_s"]
     extra = None
     if case == "emg":
         te = np.linspace(0.0, 0.2, 400)
@@ -65,6 +70,14 @@ def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pi
                                                for k, m in enumerate(("CT", "TA", "LCA"))}}  # fmt: skip
     fig = display.plot_run(tr, res.model, extra=extra)
     two_phases = np.array(fig.canvas.buffer_rgba())
-    assert not fig.stale and (two_phases[..., :3] < 128).any()  # finished, and something dark drawn
+    assert (two_phases[..., :3] < 128).any()  # something dark drawn
+    display.save(fig, tmp_path / "as_drawn.png")  # written from the canvas, not drawn again
     fig.canvas.draw()
     assert np.array_equal(two_phases, np.array(fig.canvas.buffer_rgba()))
+    fig.stale = True  # changed: save() draws it again, in one pass
+    display.save(fig, tmp_path / "redrawn.png")
+    assert np.array_equal(imread(tmp_path / "as_drawn.png"), imread(tmp_path / "redrawn.png"))
+    if case == "no-time-key":
+        ax = fig.axes[-1]  # Ps: its time axis spans the traces' times
+        t = np.asarray(tr["p_sub_Pa"][0])
+        assert ax.get_xlim() == display._padded(float(t[0]), float(t[-1]))

@@ -179,7 +179,17 @@ def test_a_large_text_parsed_in_two_halves_is_the_same_table_and_refused_alike(r
         text = eol.join(lines)
         mid = len(text) // 2
         assert "#" in text[mid - 200:mid + 200]  # the cut falls among the skipped lines
-        one, two = numtext.parse(text, ",", 4), numtext.parse(text, ",", 4, threads=2)
+        parts = []
+        real = numtext._parse_part
+        monkeypatch.setattr(numtext, "_parse_part", lambda buf, *a, parts=parts, real=real: (parts.append(
+            (__import__("threading").current_thread().name, buf.size)), real(buf, *a))[1])  # fmt: skip
+        one = numtext.parse(text, ",", 4)
+        assert [n for _, n in parts] == [len(text.encode())]  # in one piece
+        parts.clear()
+        two = numtext.parse(text, ",", 4, threads=2)
+        monkeypatch.setattr(numtext, "_parse_part", real)
+        cut = text.encode().find(b"\n", len(text.encode()) // 2) + 1  # after the first line end at or past the middle
+        assert sorted(parts) == sorted([("MainThread", cut), ("corpora-parse", len(text.encode()) - cut)])
         assert one is not None and one.shape == (500, 4)
         np.testing.assert_array_equal(one, two)
         for at in (10, -10):  # an irregular line in the first or the second half
@@ -203,11 +213,16 @@ def test_a_csv_reads_the_same_with_any_line_ends_a_bom_or_a_non_ascii_comment(tm
     variants = {"plain": plain.encode(), "crlf": plain.replace("\n", "\r\n").encode(),
                 "cr": plain.replace("\n", "\r").encode(), "bom": b"\xef\xbb\xbf" + plain.encode(),
                 "comment": ("# séance 1, µV\n" + plain).encode("utf-8")}  # fmt: skip
-    got = {}
+    got, given = {}, {}
+    real = numtext.parse
     for name, raw in variants.items():
         path = tmp_path / f"{name}.csv"
         path.write_bytes(raw)
+        monkeypatch.setattr(numtext, "parse", lambda text, *a, name=name: (given.__setitem__(name, type(text)),
+                                                                            real(text, *a))[1])  # fmt: skip
         got[name] = read_emg(path, threads=threads)
+    monkeypatch.setattr(numtext, "parse", real)
+    assert given == {"plain": bytes, "crlf": str, "cr": str, "bom": bytes, "comment": str}  # plain ASCII: its bytes
     for name, rec in got.items():
         assert tuple(rec.channels) == ("CT", "TA", "LCA") and rec.sr_Hz == pytest.approx(1000.0), name
         np.testing.assert_array_equal(rec.data, got["plain"].data, err_msg=name)
@@ -216,11 +231,23 @@ def test_a_csv_reads_the_same_with_any_line_ends_a_bom_or_a_non_ascii_comment(tm
         read_emg(tmp_path / "latin1.csv", threads=threads)
 
 
-def test_raw_channels_filtered_on_two_threads_give_the_same_activations(rng):
+def test_raw_channels_filtered_on_two_threads_give_the_same_activations(rng, monkeypatch):
     data = rng.standard_normal((8000, 4)) * np.linspace(0.2, 1.0, 8000)[:, None]
     rec = EmgRecording(data, ["PCA", "CT", "TA", "LCA"], 4000.0)
+    from corpora import processing
+
     one = activations(rec, hold={"IA": 0.35})
+    seen = []
+    real = processing.envelope
+
+    def envelope(*a, **k):
+        seen.append(__import__("threading").current_thread().name)
+        return real(*a, **k)
+
+    monkeypatch.setattr(processing, "envelope", envelope)
     two = activations(rec, hold={"IA": 0.35}, threads=2)
+    assert sorted(seen) == ["MainThread", "MainThread", "corpora-envelope", "corpora-envelope"]  # two channels each
+    monkeypatch.setattr(processing, "envelope", real)
     for m in one.activation:
         np.testing.assert_array_equal(one.activation[m], two.activation[m])
     for m in one.envelope:
@@ -231,6 +258,11 @@ def test_raw_channels_filtered_on_two_threads_give_the_same_activations(rng):
     for threads in (1, 2):
         with pytest.raises(ParameterError, match="channel 'TA' \\(TA\\) is constant"):
             activations(EmgRecording(bad, ["PCA", "CT", "TA", "LCA"], 4000.0), hold={"IA": 0.35}, threads=threads)
+    bad[:, 1] = -np.abs(bad[:, 1]) - 1.0  # and CT before it with no activity (an envelope, all negative): CT's line
+    for threads in (1, 2):
+        with pytest.raises(ParameterError, match="channel 'CT' \\(CT\\) has no activity"):
+            activations(EmgRecording(bad, ["PCA", "CT", "TA", "LCA"], 4000.0), hold={"IA": 0.35}, kind="envelope",
+                        threads=threads)  # fmt: skip
 
 
 def test_plain_numeric_text_skips_blank_and_comment_lines_and_refuses_the_rest():

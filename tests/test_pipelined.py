@@ -70,6 +70,28 @@ def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch, c
     assert sys.getswitchinterval() == switch  # put back after the figure's first phase
 
 
+def test_the_figures_first_phase_is_drawn_beside_the_run_at_a_short_switch_interval_and_lower_priority(
+        tmp_path, monkeypatch):  # fmt: skip
+    seen = {}
+    real = figure._phase_one
+
+    def watched(*a):
+        seen["thread"] = threading.current_thread().name
+        seen["switch_s"] = sys.getswitchinterval()
+        if sys.platform.startswith("linux"):
+            seen["nice"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        return real(*a)
+
+    monkeypatch.setattr(figure, "_phase_one", watched)
+    switch = sys.getswitchinterval()
+    assert main(["run", str(_cfg(tmp_path, 0.05)), "-o", str(tmp_path / "out"), "--no-progress", "--threads", "2"]) == 0
+    assert seen["thread"] == "synth-figure" and seen["switch_s"] == figure.SWITCH_S < switch
+    if sys.platform.startswith("linux"):
+        own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        assert seen["nice"] == min(19, own + figure.NICE) and own == os.getpriority(os.PRIO_PROCESS, 0)
+    assert sys.getswitchinterval() == switch and _no_worker_threads()
+
+
 def test_an_error_of_the_figures_first_phase_on_its_thread_is_the_serial_runs_one_line(tmp_path, monkeypatch,
                                                                                         capsys):
     cfg = _cfg(tmp_path, 0.05)

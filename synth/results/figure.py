@@ -82,53 +82,41 @@ class RunFigureJob:
     """figure.png of one run: started before the run (its first phase on a thread, when
     ``thread``), :meth:`finish` after it, which draws the rest and writes ``path`` and raises
     the error that drawing or writing raised; :meth:`abort` after an error of the run (waits for
-    the thread: no thread outlives the run).  ``times``: the envelopes' times
-    (DiskSink.figure_times, known before the run); ``model``: the run's Model."""
+    the thread, however often a Ctrl-C interrupts: no thread outlives the run).  ``times``: the
+    envelopes' times (DiskSink.figure_times, known before the run); ``model``: the run's Model.
+    Where no thread can be started, both phases are drawn by :meth:`finish`."""
 
     def __init__(self, model, times, extra, *, thread: bool = False):
         self.args = (model, np.asarray(times), extra)
-        self.fig = self.error = None
-        self.thread = None
+        self._first = None  # waits for the first phase's thread and gives its RunFigure
         if thread:
-            self.thread = threading.Thread(target=self._draw, name="synth-figure", daemon=True)
+            from .output import _in_thread
+
             self._switch = _short_switch_interval()
             self._switch.__enter__()
             try:
-                self.thread.start()
-            except BaseException:
-                self.thread = None
+                self._first = _in_thread(self._draw, "synth-figure")
+            except RuntimeError:  # (no thread to be had: both phases after the run)
                 self._switch.__exit__(None, None, None)
-                raise
 
-    def _draw(self) -> None:
+    def _draw(self):
         try:
             _lower_priority()
-            self.fig = _phase_one(*self.args)
-        except BaseException as exc:  # noqa: BLE001 -- raised by finish, on the run's thread
-            self.error = exc
+            return _phase_one(*self.args)
         finally:
             self._switch.__exit__(None, None, None)
-
-    def _first_phase(self):
-        if self.thread is None:
-            return _phase_one(*self.args)
-        self.thread.join()
-        self.thread = None
-        if self.error is not None:
-            error, self.error = self.error, None
-            raise error
-        return self.fig
 
     def finish(self, tr, path) -> None:
         from .. import display
 
-        fig = self._first_phase()
-        self.fig = None
+        first, self._first = self._first, None
+        fig = first() if first is not None else _phase_one(*self.args)
         display.save(fig.finish(tr), Path(path))
 
     def abort(self) -> None:
-        """After an error of the run: wait for the first phase and drop it (idempotent)."""
-        if self.thread is not None:
-            self.thread.join()
-            self.thread = None
-        self.fig = self.error = None
+        """After an error of the run: wait for the first phase and drop it (idempotent; its own
+        error, if any, is moot beside the run's)."""
+        first, self._first = self._first, None
+        if first is not None:
+            with contextlib.suppress(Exception):
+                first()

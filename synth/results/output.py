@@ -40,8 +40,10 @@ EVENTS_FILE = "events.TextGrid"
 SIGNAL_DTYPE = np.float32
 
 #: threads of :func:`write_run` when it is given none (``synth run --threads`` sets it): 2
-#: pipelines the run (signals.npz written while the next block is synthesised, audio.wav while
-#: the figure is drawn), 1 keeps the serial path; None: 2 where the machine has two cores or more
+#: pipelines the run (signals.npz written while the next block is synthesised, the figure's first
+#: phase drawn beside it, audio.wav while the figure is finished; the EMG read and filtered, and
+#: its file hashed, on two threads too: synth.scenario.emgrun), 1 keeps everything on the calling
+#: thread; None: 2 where the machine has two cores or more
 DEFAULT_THREADS = None
 
 

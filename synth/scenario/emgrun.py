@@ -45,13 +45,13 @@ def load_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None
 
 
 def resolve_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=None, emg_rate=None, raw=None,
-                   origin="", recording=None):
+                   origin="", recording=None, threads=None):
     """(config, recording, EmgActivation) for an EMG run; nothing is written.
 
     ``raw`` (a configuration mapping, e.g. from run.json) may stand in for ``config_path``;
     ``recording`` (a corpora.EmgRecording in memory) for the file ``emg_path``.  The EMG is read
-    and filtered on as many threads as a run folder is written with (output.run_threads: 2 on
-    two cores or more; ``output.default_threads(1)`` or ``synth run --threads 1``: one)."""
+    and filtered on ``threads`` threads (1 or 2; None: as many as a run folder is written with,
+    output.run_threads: 2 on two cores or more, one with ``synth run --threads 1``)."""
     bundled = emg_path is None and recording is None
     emg_path = Path(emg_path) if emg_path is not None else corpora.HIHIHI_EMG
     if config_path is None and bundled and raw is None:
@@ -72,7 +72,7 @@ def resolve_inputs(emg_path=None, config_path=None, *, channels=None, emg_kind=N
     emg_cfg = processing.to_table()
     from ..results.output import run_threads
 
-    threads = run_threads()  # (synth run --threads 1: the EMG read and filtered on one thread too)
+    threads = run_threads(threads)  # (synth run --threads 1: the EMG read and filtered on one thread too)
     with translated():
         rec = recording if recording is not None else corpora.read_emg(emg_path, sample_rate_Hz=processing.sample_rate_Hz,
                                                                        threads=threads)  # fmt: skip
@@ -121,7 +121,8 @@ def stored_recording(folder, sha: str | None = None) -> "corpora.EmgRecording":
 
 def sha256(path) -> str:
     """The SHA-256 of a file, in hex (run.json records it for every input file)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    with open(path, "rb") as f:  # in pieces, without the GIL: not the whole file in memory at once
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def replay_emg(prov: dict, path: Path) -> tuple:
@@ -156,10 +157,16 @@ def activation_table(act) -> posture.Activation:
     return posture.Activation.from_arrays(t, **act.activation)
 
 
-def _now(fn):
-    """``fn()`` now; returns a function that gives its value (output._in_thread's, serially)."""
-    value = fn()
-    return lambda: value
+def _later(fn):
+    """A function that gives ``fn()``, computed when first asked for (output._in_thread's, in turn)."""
+    box = []
+
+    def result():
+        if not box:
+            box.append(fn())
+        return box[0]
+
+    return result
 
 
 def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=None) -> dict:
@@ -170,12 +177,6 @@ def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=
     stored = cfg["emg"]["file"] == STORED_RECORDING
     if stored and rec is None:
         raise InputError("a run made from a recording in memory needs the recording to write it")
-    digest = None
-    if not stored:  # the EMG file's hash for run.json: on a thread of its own beside the run (pipelined)
-        def hashing():
-            return sha256(cfg["emg"]["file"])
-
-        digest = output._in_thread(hashing, "synth-hash") if output.run_threads() == 2 else _now(hashing)
     if rec is None:
         with translated():
             rec = corpora.read_emg(cfg["emg"]["file"], sample_rate_Hz=cfg["emg"].get("sample_rate_Hz"))
@@ -204,13 +205,20 @@ def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=
                               "log": act.log}}  # fmt: skip
 
     record = dict(cfg, activation=f"from the EMG ({STORED_RECORDING})")  # run.json: not the [activation] defaults
+    digest = None
+    if not stored:  # the EMG file's hash for run.json, when run.json is written: hashed beside the run (pipelined)
+        def hashing():
+            return sha256(cfg["emg"]["file"])
+
+        beside = output.run_threads() == 2
+        digest = output._in_thread(hashing, "synth-hash") if beside else _later(hashing)
     try:
         res = output.write_run(
             out, record, force=force, progress=progress, activation=activation_table(act), extra_files=extra_files,
             extra_provenance=extra_provenance, figure_extra=fig_extra, model=model,
         )  # fmt: skip
-    finally:  # after an error of the run too: the hashing thread ends with it (its own error is the run's, or moot)
-        if digest is not None:
+    finally:  # after an error of the run too, the hashing thread ends with it (the run's error is the one raised)
+        if digest is not None and beside:
             with contextlib.suppress(Exception):
                 digest()
     res["config"] = cfg

@@ -172,10 +172,8 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
         return cfgmod.resolve(check, origin), None, None
     if is_emg:
         emg_path = None if base["emg"] == "bundled" else base["emg"]
-        from ..results.output import default_threads
-
-        with default_threads(1):  # a sweep's runs are serial, the EMG's reading and filtering too (one core each)
-            cfg, _, act = emgrun.resolve_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin)
+        # a sweep's runs are serial, the EMG's reading and filtering too (a worker, one core)
+        cfg, _, act = emgrun.resolve_inputs(emg_path, raw=raw, channels=base.get("channels"), origin=origin, threads=1)
         return cfg, emgrun.activation_table(act), emg_peaks(act)
     cfg = cfgmod.resolve(raw, origin)
     return cfg, None, emg_peaks(None)
