@@ -504,9 +504,9 @@ class Engine:
             q = _DIVERGED_QUANTITY[status]
             raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
                                      t_s=t_bad, quantity=q, hint=_DIVERGED_HINT[status])  # fmt: skip
-        if later:
+        if later:  # (the block's times too: computed by the writer's thread)
             c2 = time.perf_counter()
-            sink.write_later(i0, np.arange(i0, i1) / sr, out, drive, t0)
+            sink.write_later(i0, None, out, drive, t0)
         else:
             SK.interpolate_drive(i0, n, drive, t0, 1.0 / dtp, float(sr), _PT_ROWS, _PT_COLS, self._out)
             c2 = time.perf_counter()
@@ -583,8 +583,10 @@ class _WriterThread:
                     return
                 i0, t_s, out, buf, drive, t0 = item
                 c = time.perf_counter()
+                m = self.engine.model
+                if t_s is None:  # the block's times, as the serial loop computes them
+                    t_s = np.arange(i0, i0 + out.shape[1]) / m.sr_Hz
                 if drive is not None:  # the posture-rate rows, as the serial loop fills them
-                    m = self.engine.model
                     SK.interpolate_drive(i0, t_s.size, drive, t0, 1.0 / m.posture_dt_s, float(m.sr_Hz), _PT_ROWS,
                                          _PT_COLS, buf)  # fmt: skip
                 self.sink.write(i0, t_s, out)
@@ -615,8 +617,9 @@ class _WriterThread:
         except self._empty:
             self.engine._out = None
 
-    def write_later(self, i0: int, t_s: np.ndarray, out: np.ndarray, drive: np.ndarray, drive_t0_s: float) -> None:
-        """:meth:`write`, the posture-rate rows (SK.PASS_THROUGH) interpolated from ``drive`` first."""
+    def write_later(self, i0: int, t_s, out: np.ndarray, drive: np.ndarray, drive_t0_s: float) -> None:
+        """:meth:`write`, the posture-rate rows (SK.PASS_THROUGH) interpolated from ``drive`` first;
+        ``t_s`` None: the block's times computed on the writer's thread."""
         self.write(i0, t_s, out, drive, drive_t0_s)
 
     def finish(self) -> None:
