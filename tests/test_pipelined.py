@@ -70,7 +70,7 @@ def test_pipelined_and_serial_runs_write_the_same_bytes(tmp_path, monkeypatch, c
     assert sys.getswitchinterval() == switch  # put back after the figure's first phase
 
 
-def test_the_figures_first_phase_is_drawn_beside_the_run_at_a_short_switch_interval_and_lower_priority(
+def test_the_figure_preparing_and_writing_threads_run_at_lower_priority_and_the_figure_at_a_short_switch_interval(
         tmp_path, monkeypatch):  # fmt: skip
     seen = {}
     real = figure._phase_one
@@ -82,13 +82,24 @@ def test_the_figures_first_phase_is_drawn_beside_the_run_at_a_short_switch_inter
             seen["nice"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
         return real(*a)
 
+    def nice():
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) if sys.platform.startswith("linux") else 0
+
+    helpers = {}  # the preparing and writing threads: their niceness too
+    real_write, real_prepare = output.DiskSink.write, pipeline.Engine._prepare
+    monkeypatch.setattr(output.DiskSink, "write", lambda self, *a: (helpers.setdefault(
+        threading.current_thread().name, nice()), real_write(self, *a))[1])  # fmt: skip
+    monkeypatch.setattr(pipeline.Engine, "_prepare", lambda self, *a: (helpers.setdefault(
+        threading.current_thread().name, nice()), real_prepare(self, *a))[1])  # fmt: skip
     monkeypatch.setattr(figure, "_phase_one", watched)
     switch = sys.getswitchinterval()
     assert main(["run", str(_cfg(tmp_path, 0.05)), "-o", str(tmp_path / "out"), "--no-progress", "--threads", "2"]) == 0
     assert seen["thread"] == "synth-figure" and seen["switch_s"] == figure.SWITCH_S < switch
+    assert set(helpers) == {"synth-writer", "synth-prepare"}
     if sys.platform.startswith("linux"):
-        own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        own = nice()
         assert seen["nice"] == min(19, own + figure.NICE) and own == os.getpriority(os.PRIO_PROCESS, 0)
+        assert helpers == {"synth-writer": own + pipeline.HELPER_NICE, "synth-prepare": own + pipeline.HELPER_NICE}
     assert sys.getswitchinterval() == switch and _no_worker_threads()
 
 

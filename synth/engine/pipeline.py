@@ -71,6 +71,28 @@ _DIVERGED_HINT = {
     SK.STATUS_TRACT: "try a higher sample_rate_Hz (up to 192000) or a lower lung pressure",
 }
 BLOCK_S = 1.0
+#: niceness added to a pipelined run's preparing and writing threads (Linux): when they and the
+#: kernel's thread want the two cores at once, the kernel (the run's critical path) has the larger
+#: share of its core, 2/3 instead of 1/2; they keep a block of slack.  Measured on the 60-s run,
+#: interleaved (docs/benchmarks.md, 22 Dec): the kernel 0.96-1.14 s against 1.09-1.33 s at +0
+HELPER_NICE = 3
+
+
+def lower_priority(by: int) -> None:
+    """The calling thread's niceness up by ``by`` (Linux only: elsewhere the call would set the
+    whole process's); nothing if it is not allowed."""
+    import os
+    import sys
+    import threading
+
+    if by and sys.platform.startswith("linux"):
+        try:
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + by))
+        except OSError:  # (drawn at the process's priority)
+            pass
+
+
 _PT_ROWS = np.array([r for r, _ in SK.PASS_THROUGH], dtype=np.int64)
 _PT_COLS = np.array([c for _, c in SK.PASS_THROUGH], dtype=np.int64)
 
@@ -576,6 +598,7 @@ class _WriterThread:
     def _loop(self) -> None:
         import time
 
+        lower_priority(HELPER_NICE)
         try:
             while True:
                 item = self.todo.get()
@@ -667,6 +690,7 @@ class _PrepareThread:
 
     def _loop(self) -> None:
         e = self.engine
+        lower_priority(HELPER_NICE)
         try:
             k, i0 = e.blocks, e.i0
             while i0 < e.n_total and not self.halt.is_set():

@@ -21,12 +21,13 @@ first phase, on the drawing thread: a process's first run imports it beside the 
 from __future__ import annotations
 
 import contextlib
-import os
 import sys
 import threading
 from pathlib import Path
 
 import numpy as np
+
+from ..engine.pipeline import lower_priority
 
 #: niceness added to the figure thread's (Linux): the run's threads have the cores first, the
 #: figure the spare time beside them and all of an idle core
@@ -57,17 +58,6 @@ def _short_switch_interval():
             _switch_users -= 1
             if _switch_users == 0:
                 sys.setswitchinterval(_switch_saved)
-
-
-def _lower_priority() -> None:
-    """This thread's niceness up by :data:`NICE` (Linux only: elsewhere the call would set the
-    whole process's)."""
-    if NICE and sys.platform.startswith("linux"):
-        try:
-            tid = threading.get_native_id()
-            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + NICE))
-        except OSError:  # (not allowed, or no such call: drawn at the process's priority)
-            pass
 
 
 def _phase_one(model, times, extra):
@@ -101,7 +91,7 @@ class RunFigureJob:
 
     def _draw(self):
         try:
-            _lower_priority()
+            lower_priority(NICE)
             return _phase_one(*self.args)
         finally:
             self._switch.__exit__(None, None, None)
