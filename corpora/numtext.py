@@ -167,7 +167,7 @@ def parse(text, delim: str, ncol: int, threads: int = 1):
     d = ord(delim)
     cut = raw.find(b"\n", buf.size // 2) + 1 if threads >= 2 and buf.size >= SPLIT_BYTES else 0
     if cut > 0:
-        from ._threads import beside
+        from .threads import beside
 
         second = beside(lambda: _parse_part(buf[cut:], d, ncol), "corpora-parse")
         try:

@@ -201,7 +201,7 @@ def _envelopes(channels: dict, sr_Hz: float, bandpass_Hz, lowpass_Hz, threads: i
 
     if threads < 2 or len(names) < 2:
         return some(names)
-    from ._threads import beside
+    from .threads import beside
 
     half = names[: len(names) // 2]
     first = beside(lambda: some(half), "corpora-envelope")

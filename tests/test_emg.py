@@ -273,3 +273,28 @@ def test_plain_numeric_text_skips_blank_and_comment_lines_and_refuses_the_rest()
     for bad in ("1,2\n", "1,2,3,4\n", "1,nan,3\n", "1,2,x\n", "1,2,3 # trailing\n", "1,,3\n", "1,2e,3\n",
                 "1,2,3,\n", "1,2,3\r4,5,6\n", "é,1,2\n", "\n# only a comment\n"):  # fmt: skip
         assert numtext.parse(bad, ",", 3) is None, bad
+
+
+def test_work_beside_the_caller_gives_its_value_or_error_on_a_thread_or_in_turn(monkeypatch):
+    """corpora.threads.beside, which corpora's two-thread reading and synth's run folders share."""
+    import threading
+
+    from corpora.threads import beside
+
+    where = []
+    assert beside(lambda: where.append(threading.current_thread().name) or 7, "t-value")() == 7
+    assert where == ["t-value"]
+    late = beside(lambda: where.append(threading.current_thread().name) or 8, "t-late", start=False)
+    assert where == ["t-value"] and late() == 8 and late() == 8 and where == ["t-value", "MainThread"]  # once
+    failing = beside(lambda: 1 / 0, "t-error")
+    for _ in range(2):  # its error, each time asked
+        with pytest.raises(ZeroDivisionError):
+            failing()
+
+    def no_thread(self):
+        raise RuntimeError("can't start new thread")
+
+    monkeypatch.setattr(threading.Thread, "start", no_thread)
+    assert beside(lambda: threading.current_thread().name, "t-none")() == "MainThread"  # in turn
+    with pytest.raises(RuntimeError, match="can't start"):
+        beside(lambda: 1, "t-none", fallback=False)

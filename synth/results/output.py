@@ -97,36 +97,14 @@ def release_freed_memory() -> None:
 _malloc_trim = None
 
 
-def _in_thread(fn, name: str = "synth-wav"):
+def _in_thread(fn, name: str = "synth-wav", start: bool = True):
     """Start ``fn()`` on a thread (``name``); returns a function that waits for it (however
-    often interrupted) and returns its value or raises its error (each time it is called)."""
-    import threading
+    often interrupted) and returns its value or raises its error (each time it is called).
+    ``start = False``: ``fn()`` in turn, when first asked for.  (corpora.threads.beside; a
+    thread that cannot be started is an error.)"""
+    from corpora.threads import beside
 
-    box = {}
-
-    def target():
-        try:
-            box["value"] = fn()
-        except BaseException as exc:  # noqa: BLE001 -- raised again by result()
-            box["error"] = exc
-
-    th = threading.Thread(target=target, name=name, daemon=True)
-    th.start()
-
-    def result():
-        pending = None
-        while th.is_alive():
-            try:
-                th.join()
-            except BaseException as exc:  # noqa: BLE001 -- a Ctrl-C waits for the thread, then goes on
-                pending = pending or exc
-        if pending is not None:
-            raise pending
-        if "error" in box:
-            raise box["error"]
-        return box["value"]
-
-    return result
+    return beside(fn, name, start=start, fallback=False)
 
 
 class DiskSink:

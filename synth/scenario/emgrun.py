@@ -157,18 +157,6 @@ def activation_table(act) -> posture.Activation:
     return posture.Activation.from_arrays(t, **act.activation)
 
 
-def _later(fn):
-    """A function that gives ``fn()``, computed when first asked for (output._in_thread's, in turn)."""
-    box = []
-
-    def result():
-        if not box:
-            box.append(fn())
-        return box[0]
-
-    return result
-
-
 def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=None) -> dict:
     """Write the run folder of an EMG run (``synth run``'s outputs, emg.npz and emg_log.txt);
     ``model``: the model already built from cfg and the activations (synth.Scenario's)."""
@@ -211,7 +199,7 @@ def write_emg_run(out, cfg, act, *, rec=None, force=False, progress=None, model=
             return sha256(cfg["emg"]["file"])
 
         beside = output.run_threads() == 2
-        digest = output._in_thread(hashing, "synth-hash") if beside else _later(hashing)
+        digest = output._in_thread(hashing, "synth-hash", start=beside)
     try:
         res = output.write_run(
             out, record, force=force, progress=progress, activation=activation_table(act), extra_files=extra_files,
