@@ -6,6 +6,18 @@ from __future__ import annotations
 import threading
 
 
+def join(thread) -> None:
+    """Join ``thread``; a Ctrl-C meanwhile waits for it too, then is raised."""
+    pending = None
+    while thread.is_alive():
+        try:
+            thread.join()
+        except BaseException as exc:  # noqa: BLE001 -- the thread's work is short: wait for it, then go on
+            pending = pending or exc
+    if pending is not None:
+        raise pending
+
+
 def beside(fn, name: str, *, start: bool = True, fallback: bool = True):
     """Start ``fn()`` on a daemon thread named ``name``; returns a function that waits for it
     (however often a Ctrl-C interrupts the wait: the Ctrl-C is raised after) and returns its
@@ -37,14 +49,7 @@ def beside(fn, name: str, *, start: bool = True, fallback: bool = True):
             if not box:
                 target()
         else:
-            pending = None
-            while thread.is_alive():
-                try:
-                    thread.join()
-                except BaseException as exc:  # noqa: BLE001 -- the thread's work is short: wait for it, then go on
-                    pending = pending or exc
-            if pending is not None:
-                raise pending
+            join(thread)
         if "error" in box:
             raise box["error"]
         return box["value"]

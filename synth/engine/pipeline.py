@@ -731,15 +731,10 @@ class _PrepareThread:
 
 
 def _join(thread) -> None:
-    """Join ``thread``; a Ctrl-C meanwhile waits for it too, then goes on."""
-    pending = None
-    while thread.is_alive():
-        try:
-            thread.join()
-        except BaseException as exc:  # noqa: BLE001
-            pending = pending or exc
-    if pending is not None:
-        raise pending
+    """Join ``thread``; a Ctrl-C meanwhile waits for it too, then goes on (corpora.threads.join)."""
+    from corpora.threads import join
+
+    join(thread)
 
 
 @translating
