@@ -11,6 +11,21 @@ from synth.results import npzstream
 from synth.results.npzstream import NpzStream
 
 
+def test_crc32_is_zlib_ngs_and_zlibs_value_block_by_block(rng):
+    """The CRC-32 comes from zlib-ng (a dependency: 4 times zlib 1.2's speed) and is zlib's own
+    value, blocks chained as the archive accumulates them (odd lengths and offsets included)."""
+    import zlib
+
+    from zlib_ng import zlib_ng
+
+    assert npzstream.crc32 is zlib_ng.crc32
+    data = rng.normal(size=100_003).astype(np.float32).tobytes()
+    crc = npzstream.crc32(b"header")
+    for k in range(0, len(data), 65_537):
+        crc = npzstream.crc32(data[k:k + 65_537], crc)
+    assert crc == zlib.crc32(b"header" + data)
+
+
 def test_blocks_written_in_place_read_back_by_numpy_and_zipfile(tmp_path, rng):
     n = 10_001
     a = np.arange(n) / 7.0

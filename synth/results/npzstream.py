@@ -22,10 +22,16 @@ from __future__ import annotations
 import errno
 import os
 import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
+
+try:  # zlib-ng's CRC-32 folds 16 bytes at a time with carry-less multiplication (PCLMULQDQ /
+    # VPCLMULQDQ): 10 GB/s here against zlib 1.2's 2-3 GB/s, the largest part of the writer's work
+    # (0.09 of its 0.25 s for 60 s of signals).  The same CRC-32 (ISO 3309), the same value.
+    from zlib_ng.zlib_ng import crc32
+except ImportError:  # pragma: no cover -- a platform without a zlib-ng wheel
+    from zlib import crc32
 
 _DOS_TIME, _DOS_DATE = 0, (0 << 9) | (1 << 5) | 1  # 1980-01-01 00:00:00
 _VERSION = 45  # 4.5: ZIP64
@@ -72,7 +78,7 @@ class NpzStream:
                 _pwrite_all(self.fd, local + hdr, pos, self.path)
                 data_pos = pos + len(local) + len(hdr)
                 self.entries.append({"name": fname, "offset": pos, "data": data_pos, "size": size, "dtype": dtype,
-                                     "n": n, "filled": 0, "crc": zlib.crc32(hdr)})  # fmt: skip
+                                     "n": n, "filled": 0, "crc": crc32(hdr)})  # fmt: skip
                 pos = data_pos + n * dtype.itemsize
         except BaseException:  # no descriptor left open, no half-laid-out file left behind
             self.abort()
@@ -95,7 +101,7 @@ class NpzStream:
             raise ValueError(f"{self.path}: {name} would get more than its {e['n']} items")
         buf = memoryview(x).cast("B")
         _pwrite_all(self.fd, buf, e["data"] + e["filled"] * e["dtype"].itemsize, self.path)
-        e["crc"] = zlib.crc32(buf, e["crc"])
+        e["crc"] = crc32(buf, e["crc"])
         e["filled"] += x.size
 
     def close(self) -> None:
