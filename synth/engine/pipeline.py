@@ -267,8 +267,9 @@ class Sink(Protocol):
 
     ``write(i0, t_s, out)`` is called once per block, in order, with the block's first sample
     index ``i0`` (global), its times ``t_s`` (s, shape (n,)) and the output rows ``out``
-    (shape (SK.N_OUT, n), float64; the row of each signal is KERNEL_ROWS[key]).  ``out`` is a
-    view into the engine's buffer, valid only during the call: a sink copies what it keeps.  A
+    (shape (SK.N_OUT, n), float64; the row of each signal is KERNEL_ROWS[key]).  ``t_s`` and
+    ``out`` are views into buffers the engine reuses, valid only during the call: a sink copies
+    what it keeps.  A
     sink must not raise for a well-formed block; if it does, the run stops with that error and
     the sink's owner cleans up (DiskSink.abort).
     """
@@ -590,6 +591,7 @@ class _WriterThread:
         self.free = queue.Queue()
         self.error = None
         self.write_s = 0.0
+        self._ramp = self._t_buf = None
         self._empty = queue.Empty
         self._full = queue.Full
         self.thread = threading.Thread(target=self._loop, name="synth-writer", daemon=True)
@@ -608,7 +610,7 @@ class _WriterThread:
                 c = time.perf_counter()
                 m = self.engine.model
                 if t_s is None:  # the block's times, as the serial loop computes them
-                    t_s = np.arange(i0, i0 + out.shape[1]) / m.sr_Hz
+                    t_s = self._times(i0, out.shape[1], m.sr_Hz)
                 if drive is not None:  # the posture-rate rows, as the serial loop fills them
                     SK.interpolate_drive(i0, t_s.size, drive, t0, 1.0 / m.posture_dt_s, float(m.sr_Hz), _PT_ROWS,
                                          _PT_COLS, buf)  # fmt: skip
@@ -617,6 +619,19 @@ class _WriterThread:
                 self.free.put(buf)
         except BaseException as exc:  # noqa: BLE001 -- raised again in the main thread
             self.error = exc
+
+    def _times(self, i0: int, n: int, sr_Hz: float) -> np.ndarray:
+        """The block's times, (i0 + k) / sr_Hz, the bits of ``np.arange(i0, i0 + n) / sr_Hz`` (the
+        integers are exact in float64), into one buffer kept for every block: a new array of a
+        block's length each time cost the writer 0.05 s for 60 s in page faults.  A sink reads
+        them during its write only (the :class:`Sink` contract)."""
+        if self._t_buf is None or self._t_buf.size < n:
+            self._ramp = np.arange(n, dtype=np.float64)
+            self._t_buf = np.empty(n)
+        t = self._t_buf[:n]
+        np.add(self._ramp[:n], float(i0), out=t)
+        np.divide(t, sr_Hz, out=t)
+        return t
 
     def _put(self, item) -> None:
         while True:

@@ -153,7 +153,8 @@ class DiskSink:
             seg = x[:, a0:a1].reshape(x.shape[0], -1, B)
             lo[:, first + 1:last] = seg.min(axis=2)
             hi[:, first + 1:last] = seg.max(axis=2)
-        self.p_out_peak = max(self.p_out_peak, float(np.max(np.abs(out[KERNEL_ROWS["p_out_Pa"]]))))
+        p = out[KERNEL_ROWS["p_out_Pa"], :m]  # max |p| = max(max p, -min p): no array of |p|
+        self.p_out_peak = max(self.p_out_peak, float(p.max()), -float(p.min()))
 
     def figure_times(self) -> np.ndarray:
         """The times of the envelopes' bins (their starts, s): known before the run."""
