@@ -13,17 +13,18 @@ from synth.results.npzstream import NpzStream
 
 def test_crc32_is_zlib_ngs_and_zlibs_value_block_by_block(rng):
     """The CRC-32 comes from zlib-ng (a dependency: 4 times zlib 1.2's speed) and is zlib's own
-    value, blocks chained as the archive accumulates them (odd lengths and offsets included)."""
+    value, blocks chained as the archive accumulates them (odd lengths and offsets included),
+    from memoryviews as NpzStream.append passes them."""
     import zlib
 
-    from zlib_ng import zlib_ng
-
+    zlib_ng = pytest.importorskip("zlib_ng.zlib_ng")
     assert npzstream.crc32 is zlib_ng.crc32
-    data = rng.normal(size=100_003).astype(np.float32).tobytes()
+    data = rng.normal(size=100_003).astype(np.float32)
+    view = memoryview(data).cast("B")
     crc = npzstream.crc32(b"header")
-    for k in range(0, len(data), 65_537):
-        crc = npzstream.crc32(data[k:k + 65_537], crc)
-    assert crc == zlib.crc32(b"header" + data)
+    for k in range(0, len(view), 65_537):
+        crc = npzstream.crc32(view[k:k + 65_537], crc)
+    assert crc == zlib.crc32(b"header" + data.tobytes())
 
 
 def test_blocks_written_in_place_read_back_by_numpy_and_zipfile(tmp_path, rng):

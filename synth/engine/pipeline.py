@@ -268,8 +268,8 @@ class Sink(Protocol):
     ``write(i0, t_s, out)`` is called once per block, in order, with the block's first sample
     index ``i0`` (global), its times ``t_s`` (s, shape (n,)) and the output rows ``out``
     (shape (SK.N_OUT, n), float64; the row of each signal is KERNEL_ROWS[key]).  ``t_s`` and
-    ``out`` are views into buffers the engine reuses, valid only during the call: a sink copies
-    what it keeps.  A
+    ``out`` are valid only during the call (views into buffers the engine may reuse for the next
+    block): a sink copies what it keeps.  A
     sink must not raise for a well-formed block; if it does, the run stops with that error and
     the sink's owner cleans up (DiskSink.abort).
     """
@@ -622,7 +622,8 @@ class _WriterThread:
 
     def _times(self, i0: int, n: int, sr_Hz: float) -> np.ndarray:
         """The block's times, (i0 + k) / sr_Hz, the bits of ``np.arange(i0, i0 + n) / sr_Hz`` (the
-        integers are exact in float64), into one buffer kept for every block: a new array of a
+        integers are exact in float64 below 2^53; the longest run has under 4e8 samples), into
+        one buffer kept for every block: a new array of a
         block's length each time cost the writer 0.05 s for 60 s in page faults.  A sink reads
         them during its write only (the :class:`Sink` contract)."""
         if self._t_buf is None or self._t_buf.size < n:
