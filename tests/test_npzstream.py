@@ -146,3 +146,54 @@ def test_a_write_that_fails_raises_oserror_and_closes_the_file(tmp_path, rng, mo
     assert _open_fds() == before
     if where != "layout":
         s.abort()  # closing again is harmless
+
+
+def test_the_archive_is_reserved_on_disk_when_laid_out(tmp_path):
+    """Linux: the arrays' blocks are allocated before the first block is written (a disk too
+    small fails at the layout, tests/test_faults.py), and the archive reads the same."""
+    if npzstream._FALLOCATE is None:
+        pytest.skip("no fallocate(2) on this platform")
+    n = 300_000
+    path = tmp_path / "s.npz"
+    s = NpzStream(path, {"x": (np.float64, n)})
+    st = os.stat(path)
+    if st.st_size == 0:
+        pytest.skip("this file system reserves no blocks")
+    assert st.st_size == s.end >= n * 8 and st.st_blocks * 512 >= n * 8
+    s.append("x", np.arange(n, dtype=np.float64))
+    s.close()
+    np.testing.assert_array_equal(np.load(path)["x"], np.arange(n))
+
+
+def test_a_file_system_that_cannot_reserve_writes_as_before(tmp_path, monkeypatch):
+    import ctypes
+
+    calls = []
+
+    def refuses(fd, mode, offset, size):
+        calls.append(size)
+        ctypes.set_errno(errno.EOPNOTSUPP)
+        return -1
+
+    monkeypatch.setattr(npzstream, "_FALLOCATE", refuses)
+    path = tmp_path / "s.npz"
+    s = NpzStream(path, {"x": (np.float32, 1000)})
+    assert calls == [s.end] and os.stat(path).st_size < s.end  # nothing reserved
+    s.append("x", np.ones(1000))
+    s.close()
+    np.testing.assert_array_equal(np.load(path)["x"], np.ones(1000, np.float32))
+
+
+def test_a_disk_too_small_fails_at_the_layout_naming_the_file(tmp_path, monkeypatch):
+    import ctypes
+
+    def full(fd, mode, offset, size):
+        ctypes.set_errno(errno.ENOSPC)
+        return -1
+
+    monkeypatch.setattr(npzstream, "_FALLOCATE", full)
+    path = tmp_path / "s.npz"
+    with pytest.raises(OSError) as e:
+        NpzStream(path, {"x": (np.float32, 1000)})
+    assert e.value.errno == errno.ENOSPC and e.value.filename == str(path)
+    assert not path.exists()  # no half-laid-out file left behind

@@ -13,8 +13,10 @@ headers when the file is closed, before the central directory is written.  Time 
 Every write goes through :func:`_pwrite_all`: ``os.pwrite`` may write fewer bytes than asked (a
 disk filling up within the write, a file-size limit, NFS, a signal arriving mid-write), so the
 rest is written again until all of it is in or the system says why not (an OSError: ENOSPC,
-EFBIG, ...); a write that makes no progress at all is an OSError(ENOSPC).  A file whose layout
-fails is closed and removed.
+EFBIG, ...); a write that makes no progress at all is an OSError(ENOSPC).  The arrays' blocks
+are reserved on disk when the archive is laid out (:func:`reserve`, Linux), so that a disk too
+small for the run fails before the synthesis rather than after it.  A file whose layout fails
+is closed and removed.
 """
 
 from __future__ import annotations
@@ -45,6 +47,49 @@ def _npy_header(dtype: np.dtype, n: int) -> bytes:
     pad = (-total) % 64
     body = body + b" " * pad + b"\n"
     return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(body)) + body
+
+
+def _fallocate():
+    """libc's fallocate(2) (Linux), or None.  Not os.posix_fallocate: where the file system cannot
+    reserve blocks, glibc's posix_fallocate writes a byte into every block instead (57,000 writes
+    for 60 s of signals)."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        f = ctypes.CDLL(None, use_errno=True).fallocate
+    except (OSError, AttributeError):
+        return None
+    f.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+    f.restype = ctypes.c_int
+    return f
+
+
+_FALLOCATE = _fallocate()
+#: what a file system that cannot reserve blocks answers: nothing is reserved, the writes allocate
+_NO_RESERVE = {errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, getattr(errno, "ENOTSUP", errno.EOPNOTSUPP)}
+
+
+def reserve(fd: int, size: int, path) -> bool:
+    """Reserve the first ``size`` bytes of ``fd``'s file on disk (fallocate(2), mode 0: the size
+    becomes ``size``, the data reads as zeros).  A disk too full for the whole archive then fails
+    here, before the synthesis, with the OSError of the file system (ENOSPC, EDQUOT; EFBIG past a
+    file-size limit) naming ``path``, instead of after it; and the blocks' writes find their
+    blocks allocated (a quarter less of the writer's pwrite time on ext4).  Returns False, having
+    reserved nothing, where the platform or the file system cannot (macOS, some network file
+    systems): the writes then allocate as they go, as before."""
+    if _FALLOCATE is None or size <= 0:
+        return False
+    if _FALLOCATE(fd, 0, 0, size) == 0:
+        return True
+    import ctypes
+
+    err = ctypes.get_errno()
+    if err in _NO_RESERVE:
+        return False
+    raise OSError(err, os.strerror(err), str(path))
 
 
 def _pwrite_all(fd: int, data, pos: int, path) -> None:
@@ -80,6 +125,7 @@ class NpzStream:
                 self.entries.append({"name": fname, "offset": pos, "data": data_pos, "size": size, "dtype": dtype,
                                      "n": n, "filled": 0, "crc": crc32(hdr)})  # fmt: skip
                 pos = data_pos + n * dtype.itemsize
+            reserve(self.fd, pos, self.path)  # a disk too small fails now, not after the run
         except BaseException:  # no descriptor left open, no half-laid-out file left behind
             self.abort()
             self.path.unlink(missing_ok=True)
