@@ -30,6 +30,10 @@ import resource, signal, sys
 from synth.engine import pipeline
 from synth.scenario import config
 pipeline.run(pipeline.build_model(config.resolve({"duration_s": 0.05})), pipeline.MemorySink(2205))
+if sys.argv[2] == "--no-reserve":  # a file system that cannot reserve: the limit is met mid-run
+    from synth.results import npzstream
+    npzstream._FALLOCATE = None
+    del sys.argv[2]
 limit = int(sys.argv[1])
 resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
@@ -44,8 +48,9 @@ def _cfg_file(tmp_path, text, name="c.toml"):
     return p
 
 
-def _run_limited(limit: int, *args):
-    return subprocess.run([sys.executable, "-c", _LIMITED, str(limit), *map(str, args)], capture_output=True,
+def _run_limited(limit: int, *args, reserve: bool = True):
+    flag = [] if reserve else ["--no-reserve"]
+    return subprocess.run([sys.executable, "-c", _LIMITED, str(limit), *flag, *map(str, args)], capture_output=True,
                           text=True, timeout=120)  # fmt: skip
 
 
@@ -77,8 +82,11 @@ def test_a_full_disk_mid_run_or_at_the_last_write_keeps_the_earlier_result(tmp_p
         # write of its remainder (synth.results.npzstream continues a short write) fails with EFBIG
         size - 10: "File too large",
     }
-    for limit, reason in reasons.items():
-        r = _run_limited(limit, "run", cfg, "-o", out, "--force", "--no-progress")
+    # signals.npz reserved at its layout (Linux): the limit inside the arrays is met there, before
+    # the synthesis; where nothing is reserved, mid-run by the last block's write
+    runs = [(limit, reason, reserve) for limit, reason in reasons.items() for reserve in (True, False)]
+    for limit, reason, reserve in runs:
+        r = _run_limited(limit, "run", cfg, "-o", out, "--force", "--no-progress", reserve=reserve)
         assert r.returncode == 2, r.stderr[-2000:]
         assert r.stderr.splitlines() == [f"synth: error: output folder {out}: cannot write signals.npz ({reason})"]
         assert _contents(out) == before  # byte for byte

@@ -157,9 +157,11 @@ def test_the_archive_is_reserved_on_disk_when_laid_out(tmp_path):
     path = tmp_path / "s.npz"
     s = NpzStream(path, {"x": (np.float64, n)})
     st = os.stat(path)
-    if st.st_size == 0:
-        pytest.skip("this file system reserves no blocks")
-    assert st.st_size == s.end >= n * 8 and st.st_blocks * 512 >= n * 8
+    if st.st_size != s.end:  # (the layout alone ends at the last header)
+        pytest.skip("this file system reserves nothing")
+    assert s.end >= n * 8
+    if st.st_blocks * 512 < n * 8:  # (ZFS sets the size without allocating)
+        pytest.skip("this file system sets the size without allocating blocks")
     s.append("x", np.arange(n, dtype=np.float64))
     s.close()
     np.testing.assert_array_equal(np.load(path)["x"], np.arange(n))
@@ -184,16 +186,34 @@ def test_a_file_system_that_cannot_reserve_writes_as_before(tmp_path, monkeypatc
     np.testing.assert_array_equal(np.load(path)["x"], np.ones(1000, np.float32))
 
 
-def test_a_disk_too_small_fails_at_the_layout_naming_the_file(tmp_path, monkeypatch):
+@pytest.mark.parametrize("err", [errno.ENOSPC, errno.EDQUOT, errno.EFBIG])
+def test_a_disk_too_small_fails_at_the_layout_naming_the_file(tmp_path, monkeypatch, err):
     import ctypes
 
     def full(fd, mode, offset, size):
-        ctypes.set_errno(errno.ENOSPC)
+        ctypes.set_errno(err)
         return -1
 
     monkeypatch.setattr(npzstream, "_FALLOCATE", full)
     path = tmp_path / "s.npz"
     with pytest.raises(OSError) as e:
         NpzStream(path, {"x": (np.float32, 1000)})
-    assert e.value.errno == errno.ENOSPC and e.value.filename == str(path)
+    assert e.value.errno == err and e.value.filename == str(path)
     assert not path.exists()  # no half-laid-out file left behind
+
+
+@pytest.mark.parametrize("err", [errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, errno.EPERM, errno.EIO])
+def test_any_other_refusal_reserves_nothing_and_a_signal_asks_again(tmp_path, monkeypatch, err):
+    """Only a disk without room stops the run at the layout; a file system that refuses for any
+    other reason (no support; a FUSE or network server's EPERM or EIO) is written as before.
+    EINTR (a signal during the call) is asked again."""
+    import ctypes
+
+    answers = [errno.EINTR, err]
+
+    def refuses(fd, mode, offset, size):
+        ctypes.set_errno(answers.pop(0))
+        return -1
+
+    monkeypatch.setattr(npzstream, "_FALLOCATE", refuses)
+    assert npzstream.reserve(0, 100, tmp_path / "x") is False and answers == []

@@ -50,17 +50,20 @@ def _npy_header(dtype: np.dtype, n: int) -> bytes:
 
 
 def _fallocate():
-    """libc's fallocate(2) (Linux), or None.  Not os.posix_fallocate: where the file system cannot
-    reserve blocks, glibc's posix_fallocate writes a byte into every block instead (57,000 writes
-    for 60 s of signals)."""
+    """libc's fallocate(2) (Linux; ``fallocate64``, whose offsets are 64-bit on 32-bit systems
+    too), or None.  Not os.posix_fallocate: where the file system cannot reserve blocks, glibc's
+    posix_fallocate writes a byte into every block instead (57,000 writes for 60 s of signals)."""
     import ctypes
     import sys
 
     if not sys.platform.startswith("linux"):
         return None
     try:
-        f = ctypes.CDLL(None, use_errno=True).fallocate
-    except (OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+    except OSError:
+        return None
+    f = getattr(libc, "fallocate64", None) or getattr(libc, "fallocate", None)
+    if f is None:
         return None
     f.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
     f.restype = ctypes.c_int
@@ -68,8 +71,11 @@ def _fallocate():
 
 
 _FALLOCATE = _fallocate()
-#: what a file system that cannot reserve blocks answers: nothing is reserved, the writes allocate
-_NO_RESERVE = {errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, getattr(errno, "ENOTSUP", errno.EOPNOTSUPP)}
+#: the answers that mean the disk cannot hold the archive (full, over quota, past a file-size
+#: limit): raised.  Any other refusal (no support, a network or FUSE file system's EPERM or EIO)
+#: reserves nothing, and the writes go on as they did without a reservation, reporting their own
+#: errors.
+_NO_ROOM = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 
 
 def reserve(fd: int, size: int, path) -> bool:
@@ -79,17 +85,21 @@ def reserve(fd: int, size: int, path) -> bool:
     file-size limit) naming ``path``, instead of after it; and the blocks' writes find their
     blocks allocated (a quarter less of the writer's pwrite time on ext4).  Returns False, having
     reserved nothing, where the platform or the file system cannot (macOS, some network file
-    systems): the writes then allocate as they go, as before."""
+    systems; any refusal but :data:`_NO_ROOM`): the writes then allocate as they go, as before.
+    On tmpfs the reservation is memory, taken at the start rather than as the run goes."""
     if _FALLOCATE is None or size <= 0:
         return False
-    if _FALLOCATE(fd, 0, 0, size) == 0:
-        return True
     import ctypes
 
-    err = ctypes.get_errno()
-    if err in _NO_RESERVE:
-        return False
-    raise OSError(err, os.strerror(err), str(path))
+    while True:
+        if _FALLOCATE(fd, 0, 0, size) == 0:
+            return True
+        err = ctypes.get_errno()
+        if err != errno.EINTR:  # (a signal during the call: asked again)
+            break
+    if err in _NO_ROOM:
+        raise OSError(err, os.strerror(err), str(path))
+    return False
 
 
 def _pwrite_all(fd: int, data, pos: int, path) -> None:
