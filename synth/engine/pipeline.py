@@ -97,6 +97,26 @@ _PT_ROWS = np.array([r for r, _ in SK.PASS_THROUGH], dtype=np.int64)
 _PT_COLS = np.array([c for _, c in SK.PASS_THROUGH], dtype=np.int64)
 
 
+class _BlockTimes:
+    """A block's times, (i0 + k) / sr_Hz for k < n, the bits of ``np.arange(i0, i0 + n) / sr_Hz``
+    (the integers are exact in float64 below 2^53; the longest run has under 4e8 samples), into
+    one buffer kept for every block: a new array of a block's length each time cost 0.05 s for
+    60 s in page faults.  A sink reads them during its write only (the :class:`Sink` contract).
+    One per thread that writes blocks (the serial loop's, the writer's)."""
+
+    def __init__(self):
+        self.ramp = self.buf = None
+
+    def __call__(self, i0: int, n: int, sr_Hz: float) -> np.ndarray:
+        if self.buf is None or self.buf.size < n:
+            self.ramp = np.arange(n, dtype=np.float64)
+            self.buf = np.empty(n)
+        t = self.buf[:n]
+        np.add(self.ramp[:n], float(i0), out=t)
+        np.divide(t, sr_Hz, out=t)
+        return t
+
+
 @dataclass(frozen=True)
 class Model:
     """Everything a run needs, resolved from a configuration."""
@@ -433,6 +453,7 @@ class Engine:
         self._decim = max(1, int(round(1e-3 / model.posture_dt_s)))
         self._post_t, self._post_rows = [], []
         self._out = None
+        self._times = _BlockTimes()  # the serial loop's block times
         self.failed = None  # the error a step stopped with: the state is then past repair
 
     @property
@@ -533,7 +554,7 @@ class Engine:
         else:
             SK.interpolate_drive(i0, n, drive, t0, 1.0 / dtp, float(sr), _PT_ROWS, _PT_COLS, self._out)
             c2 = time.perf_counter()
-            sink.write(i0, np.arange(i0, i1) / sr, out)
+            sink.write(i0, self._times(i0, n, sr), out)
         if self.keep_posture:
             self._post_t.append(track.t_s[:-1:self._decim])
             self._post_rows.append(track.state[:-1:self._decim])
@@ -591,7 +612,7 @@ class _WriterThread:
         self.free = queue.Queue()
         self.error = None
         self.write_s = 0.0
-        self._ramp = self._t_buf = None
+        self._times = _BlockTimes()  # this thread's (the serial loop has the engine's)
         self._empty = queue.Empty
         self._full = queue.Full
         self.thread = threading.Thread(target=self._loop, name="synth-writer", daemon=True)
@@ -619,20 +640,6 @@ class _WriterThread:
                 self.free.put(buf)
         except BaseException as exc:  # noqa: BLE001 -- raised again in the main thread
             self.error = exc
-
-    def _times(self, i0: int, n: int, sr_Hz: float) -> np.ndarray:
-        """The block's times, (i0 + k) / sr_Hz, the bits of ``np.arange(i0, i0 + n) / sr_Hz`` (the
-        integers are exact in float64 below 2^53; the longest run has under 4e8 samples), into
-        one buffer kept for every block: a new array of a
-        block's length each time cost the writer 0.05 s for 60 s in page faults.  A sink reads
-        them during its write only (the :class:`Sink` contract)."""
-        if self._t_buf is None or self._t_buf.size < n:
-            self._ramp = np.arange(n, dtype=np.float64)
-            self._t_buf = np.empty(n)
-        t = self._t_buf[:n]
-        np.add(self._ramp[:n], float(i0), out=t)
-        np.divide(t, sr_Hz, out=t)
-        return t
 
     def _put(self, item) -> None:
         while True:

@@ -15,6 +15,28 @@ from pathlib import Path
 from ..exceptions import InputError
 
 
+def libc_function(names, argtypes, restype=None):
+    """The first of the C library's functions ``names`` that exists, with its ``argtypes`` and
+    ``restype`` set (errno kept: ctypes.get_errno), or None: not Linux, no C library to be had
+    (a static build), or none of the names (musl has no malloc_trim)."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+    except OSError:
+        return None
+    for name in names:
+        f = getattr(libc, name, None)
+        if f is not None:
+            f.argtypes = argtypes
+            f.restype = restype
+            return f
+    return None
+
+
 def check_output_folder(out: str | os.PathLike, force: bool = False) -> Path:
     """Validate an output folder before any work is done.
 

@@ -21,6 +21,7 @@ is closed and removed.
 
 from __future__ import annotations
 
+import ctypes
 import errno
 import os
 import struct
@@ -28,11 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .io import libc_function
+
 try:  # zlib-ng's CRC-32 folds 16 bytes at a time with carry-less multiplication (PCLMULQDQ /
     # VPCLMULQDQ): 10 GB/s here against zlib 1.2's 2-3 GB/s, the largest part of the writer's work
     # (0.09 of its 0.25 s for 60 s of signals).  The same CRC-32 (ISO 3309), the same value.
     from zlib_ng.zlib_ng import crc32
-except ImportError:  # pragma: no cover -- a platform without a zlib-ng wheel
+except ImportError:  # pragma: no cover -- the package absent (an install with --no-deps)
     from zlib import crc32
 
 _DOS_TIME, _DOS_DATE = 0, (0 << 9) | (1 << 5) | 1  # 1980-01-01 00:00:00
@@ -49,28 +52,11 @@ def _npy_header(dtype: np.dtype, n: int) -> bytes:
     return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(body)) + body
 
 
-def _fallocate():
-    """libc's fallocate(2) (Linux; ``fallocate64``, whose offsets are 64-bit on 32-bit systems
-    too), or None.  Not os.posix_fallocate: where the file system cannot reserve blocks, glibc's
-    posix_fallocate writes a byte into every block instead (57,000 writes for 60 s of signals)."""
-    import ctypes
-    import sys
-
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-    except OSError:
-        return None
-    f = getattr(libc, "fallocate64", None) or getattr(libc, "fallocate", None)
-    if f is None:
-        return None
-    f.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
-    f.restype = ctypes.c_int
-    return f
-
-
-_FALLOCATE = _fallocate()
+#: libc's fallocate(2) (Linux; ``fallocate64`` first, whose offsets are 64-bit on 32-bit systems
+#: too), or None.  Not os.posix_fallocate: where the file system cannot reserve blocks, glibc's
+#: posix_fallocate writes a byte into every block instead (57,000 writes for 60 s of signals).
+_FALLOCATE = libc_function(("fallocate64", "fallocate"),
+                            [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64], ctypes.c_int)
 #: the answers that mean the disk cannot hold the archive (full, over quota, past a file-size
 #: limit): raised.  Any other refusal (no support, a network or FUSE file system's EPERM or EIO)
 #: reserves nothing, and the writes go on as they did without a reservation, reporting their own
@@ -89,8 +75,6 @@ def reserve(fd: int, size: int, path) -> bool:
     On tmpfs the reservation is memory, taken at the start rather than as the run goes."""
     if _FALLOCATE is None or size <= 0:
         return False
-    import ctypes
-
     while True:
         if _FALLOCATE(fd, 0, 0, size) == 0:
             return True

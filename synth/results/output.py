@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -81,20 +80,16 @@ def release_freed_memory() -> None:
     which the figure and the WAV then came on top of."""
     global _malloc_trim
     if _malloc_trim is None:
-        _malloc_trim = False
-        if sys.platform.startswith("linux"):
-            try:
-                import ctypes
+        import ctypes
 
-                _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
-                _malloc_trim.argtypes = [ctypes.c_size_t]
-            except (OSError, AttributeError):  # (not glibc: musl has no malloc_trim)
-                pass
+        from .io import libc_function
+
+        _malloc_trim = libc_function(("malloc_trim",), [ctypes.c_size_t], ctypes.c_int) or False
     if _malloc_trim:
         _malloc_trim(0)
 
 
-_malloc_trim = None
+_malloc_trim = None  # (looked up at the first call: None, then the function or False)
 
 
 def _in_thread(fn, name: str = "synth-wav", start: bool = True):
