@@ -39,19 +39,18 @@ def _figure(w: float, h: float, constrained: bool = True, dpi: int = 120) -> Fig
 
 
 def save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` as PNG at the resolution it was drawn for, at zlib level 3: for
-    the run figure about the size of the default level 6 (within 1%) and 0.04 s quicker.  A
-    :class:`RunFigure` unchanged since it was finished is written as drawn (the PNG that
-    Figure.savefig writes of a canvas, without drawing it again); any other figure is drawn."""
-    path = Path(path)
-    if getattr(fig, "_run_figure_drawn", False) and not fig.stale:
-        from matplotlib.image import imsave
+    """Write ``fig`` to ``path`` as PNG at the resolution it was drawn for (synth.results.png:
+    the pixels of savefig's PNG, written in a tenth of Pillow's time).  A :class:`RunFigure`
+    unchanged since it was finished is written as drawn, without drawing it again; any other
+    figure is drawn first."""
+    import matplotlib
 
-        imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper", dpi=fig.dpi,
-               pil_kwargs={"compress_level": 3})  # fmt: skip
-    else:
-        fig.savefig(path, dpi=fig.dpi, pil_kwargs={"compress_level": 3})
-    return path
+    from .results import png
+
+    if not (getattr(fig, "_run_figure_drawn", False) and not fig.stale):
+        fig.canvas.draw()  # what savefig draws at the figure's own dpi and face colour
+    return png.write(path, np.asarray(fig.canvas.buffer_rgba()), dpi=fig.dpi,
+                     software=f"matplotlib version {matplotlib.__version__}, synth.results.png")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------
