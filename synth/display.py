@@ -204,13 +204,13 @@ class _Raster(Artist):
 
     zorder = 0  # under the frame and the ticks, as an image
 
-    def __init__(self, img: np.ndarray):
+    def __init__(self, rows_up: np.ndarray):
         super().__init__()
-        self.img = img
-        self._rows_up = np.ascontiguousarray(img[::-1])  # Agg takes the bottom row first
+        self._rows_up = rows_up  # (rows, columns, RGBA), the bottom row first: as Agg takes it
 
     def get_array(self) -> np.ndarray:
-        return self.img
+        """The image, its top row first."""
+        return self._rows_up[::-1]
 
     def draw(self, renderer) -> None:
         if not self.get_visible():
@@ -223,14 +223,15 @@ class _Raster(Artist):
         self.stale = False
 
 
-def _draw(ax, traces, dpi, xlim=None, ylim=None):
+def _draw(ax, traces, dpi, xlim=None, ylim=None, handles=True):
     """Traces rasterised at the axes' own pixel size and shown as one image: each pixel column
     spans the minimum to the maximum of the samples that fall in it (joined to its neighbours,
     at least ``lw`` points thick), the picture a stroked min/max envelope gives, without
     matplotlib's path machinery (which took a third of the run figure's time), and put on the
     canvas without resampling (:class:`_Raster`).
 
-    traces: [(t, y, scale, colour, lw, label)], drawn in order; labelled ones get legend entries.
+    traces: [(t, y, scale, colour, lw, label)], drawn in order; labelled ones get legend entries
+    (:func:`_legend_handles`) unless ``handles`` is false (made already).
     """
     from matplotlib.colors import to_rgba
 
@@ -245,9 +246,10 @@ def _draw(ax, traces, dpi, xlim=None, ylim=None):
     pos = ax.get_position()
     W = max(1, int(round(pos.width * fig.get_figwidth() * dpi)))
     H = max(1, int(round(pos.height * fig.get_figheight() * dpi)))
-    img = np.zeros((H, W, 4), dtype=np.uint8)
+    img = np.zeros((H, W, 4), dtype=np.uint8)  # the bottom row first (_Raster)
+    px = img.view(np.uint32)[..., 0]  # (H, W): one word per pixel, filled at once
     (x0, x1), (y0, y1) = xlim, ylim
-    rows = np.arange(H)[:, None]
+    rows = np.arange(H - 1, -1, -1)[:, None]  # each image row's row from the top
     for t, lo, hi, colour, lw in bands:
         col = np.floor((t - x0) / (x1 - x0) * W).astype(np.int64)
         ok = (col >= 0) & (col < W) & np.isfinite(lo) & np.isfinite(hi)
@@ -276,12 +278,20 @@ def _draw(ax, traces, dpi, xlim=None, ylim=None):
         top = np.clip(top - (thick - 1) // 2, 0, H - 1).astype(np.int64)
         bot = np.clip(bot + thick // 2, 0, H - 1).astype(np.int64)
         mask = (rows >= top[None, :]) & (rows <= bot[None, :])
-        img[:, c0:c1 + 1][mask] = np.round(np.array(to_rgba(colour)) * 255).astype(np.uint8)
+        rgba = np.round(np.array(to_rgba(colour)) * 255).astype(np.uint8)
+        np.copyto(px[:, c0:c1 + 1], rgba.view(np.uint32)[0], where=mask)
     ax.add_artist(_Raster(img))
     if ax.get_xlim() != (x0, x1):  # (set on every shared panel at once: once is enough)
         ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    for _, _, _, colour, lw, label in traces:
+    if handles:
+        _legend_handles(ax, [(colour, lw, label) for *_, colour, lw, label in traces])
+
+
+def _legend_handles(ax, specs) -> None:
+    """Empty lines that stand for the traces of ``specs`` [(colour, lw, label)] in the legend
+    (those labelled): the traces themselves are an image."""
+    for colour, lw, label in specs:
         if label is not None:
             ax.plot([], [], color=colour, lw=max(lw, 1.5), label=label)
 
@@ -417,10 +427,15 @@ class RunFigure:
                 _light_yticks(ax)
         axes[3].set_xlabel("time (s)")
         axes[-1].set_xlabel("time (s)")
-        for ax, *_ in self.pending:  # frame and value axis: drawn over the traces, with them
+        self.legends = {}  # id(axes): its legend, laid out now and drawn over the traces
+        for ax, specs, _, legend in self.pending:  # frame and value axis: drawn over the traces, with them
             for s in ax.spines.values():
                 s.set_visible(False)
             ax.yaxis.set_visible(False)
+            if legend is not None:  # (its place, "upper right", is the axes', not the signals')
+                _legend_handles(ax, [spec[2:] for spec in specs])
+                self.legends[id(ax)] = leg = ax.legend(**legend)
+                leg.set_visible(False)
         if self.art is not None:
             for ax in self.art[:2]:  # the narrowest area and its place: drawn with the signals
                 ax.set_visible(False)
@@ -438,14 +453,15 @@ class RunFigure:
         for ax, specs, ylim, legend in self.pending:
             before = set(ax.get_children())
             _draw(ax, [(*tr[key], scale, colour, lw, label) for key, scale, colour, lw, label in specs], RUN_DPI,
-                  xlim=self.xlim, ylim=ylim)  # fmt: skip
+                  xlim=self.xlim, ylim=ylim, handles=False)  # fmt: skip
             _light_yticks(ax)
-            if legend is not None:
-                ax.legend(**legend)
             for s in ax.spines.values():
                 s.set_visible(True)
             ax.yaxis.set_visible(True)
             new = set(ax.get_children()) - before | set(ax.spines.values()) | {ax.yaxis}
+            if id(ax) in self.legends:
+                self.legends[id(ax)].set_visible(True)
+                new.add(self.legends[id(ax)])
             for artist in sorted((c for c in ax.get_children() if c in new), key=lambda c: c.get_zorder()):
                 artist.draw(renderer)
         if self.art is not None:
