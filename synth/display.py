@@ -223,6 +223,78 @@ class _Raster(Artist):
         self.stale = False
 
 
+class _Stamps(Artist):
+    """Single-line texts put on the canvas as images of their glyphs, without matplotlib's Text
+    machinery: the run figure's tick labels and value-axis labels.  Each text is rendered by
+    FreeType through matplotlib's own FT2Font (the font that matplotlib picks for the size, its
+    hinting and antialiasing), in one call for the whole string, and placed as matplotlib places a
+    text: the box of the string's advance and of the line height of "lp" aligned at the anchor
+    (``ha``, ``va``), then turned about the anchor (``rotation`` 0 or 90 degrees, matplotlib's
+    ``rotation_mode="anchor"``), within a pixel.  matplotlib's Text, laid out and drawn glyph by
+    glyph, took half of the run figure's second phase, on the critical path after the synthesis.
+
+    :meth:`add` takes what :meth:`Axes.text` takes for these: a point in ``transform``'s
+    coordinates, the string, its size, colour and alignment.  Texts with a line break or a ``$``
+    (mathtext) are not for this artist."""
+
+    zorder = 3  # as texts
+
+    def __init__(self):
+        super().__init__()
+        self.set_clip_on(False)  # beside the axes, as the tick labels are
+        self.items = []  # (transform, (x, y), text, fontsize, colour, ha, va, rotation)
+
+    def add(self, transform, xy, text, fontsize, colour="k", ha="left", va="baseline", rotation=0):
+        if "\n" in text or "$" in text or rotation not in (0, 90):
+            raise ValueError(f"_Stamps: a single line without mathtext at 0 or 90 degrees, not {text!r} at {rotation}")
+        self.items.append((transform, xy, text, fontsize, colour, ha, va, rotation))
+
+    def draw(self, renderer) -> None:
+        if not self.get_visible():
+            return
+        import matplotlib as mpl
+        from matplotlib.backends.backend_agg import get_hinting_flag
+        from matplotlib.colors import to_rgba
+        from matplotlib.font_manager import FontProperties, findfont, get_font
+
+        flags = get_hinting_flag()
+        antialiased = mpl.rcParams["text.antialiased"]
+        gc = renderer.new_gc()
+        self._set_gc_clip(gc)
+        for transform, xy, text, fontsize, colour, ha, va, rotation in self.items:
+            if not text:
+                continue
+            font = get_font(findfont(FontProperties(size=fontsize)))
+            font.clear()
+            font.set_size(fontsize, renderer.dpi)
+            font.set_text("lp", 0.0, flags=flags)  # the line's height and depth (matplotlib's Text)
+            h_lp, d_lp = font.get_width_height()[1] / 64.0, font.get_descent() / 64.0
+            font.set_text(text, 0.0, flags=flags)
+            w, h = (v / 64.0 for v in font.get_width_height())
+            d = font.get_descent() / 64.0
+            xo = font.get_bitmap_offset()[0] / 64.0
+            font.draw_glyphs_to_bitmap(antialiased=antialiased)
+            cover = np.asarray(font.get_image())
+            if not cover.size:
+                continue
+            lh, ld = max(h, h_lp), max(d, d_lp)
+            bx = {"left": 0.0, "center": -w / 2, "right": -w}[ha]
+            by = {"bottom": 0.0, "baseline": -ld, "center": -lh / 2, "top": -lh}[va]
+            x0, y0 = bx + xo, by + ld - d  # the bitmap's lower left, from the anchor (unturned)
+            x1, y1 = x0 + cover.shape[1], y0 + cover.shape[0]
+            if rotation == 90:  # (dx, dy) -> (-dy, dx): the lower left becomes (-y1, x0)
+                cover = np.rot90(cover)
+                x0, y0 = -y1, x0
+            ax_, ay_ = transform.transform(xy)
+            rgba = np.empty(cover.shape + (4,), dtype=np.uint8)
+            r, g, b, a = to_rgba(colour)
+            rgba[..., :3] = np.round(np.array([r, g, b]) * 255).astype(np.uint8)
+            rgba[..., 3] = np.round(cover * a).astype(np.uint8) if a < 1 else cover
+            renderer.draw_image(gc, int(round(ax_ + x0)), int(round(ay_ + y0)), np.ascontiguousarray(rgba[::-1]))
+        gc.restore()
+        self.stale = False
+
+
 def _draw(ax, traces, dpi, xlim=None, ylim=None, handles=True):
     """Traces rasterised at the axes' own pixel size and shown as one image: each pixel column
     spans the minimum to the maximum of the samples that fall in it (joined to its neighbours,
@@ -604,8 +676,10 @@ def _light_xticks(ax, xlabels=True, n=6, fontsize=7):
     ax.add_collection(LineCollection([[(v, 0.0), (v, -length / h_pt)] for v in xv], colors="k", linewidths=0.8,
                                      transform=xt, clip_on=False), autolim=False)  # fmt: skip
     if xlabels:
+        stamps = _Stamps()
         for v, text in zip(xv, xl):
-            ax.text(v, -(length + pad) / h_pt, text, transform=xt, ha="center", va="top", fontsize=fontsize)
+            stamps.add(xt, (v, -(length + pad) / h_pt), text, fontsize, ha="center", va="top")
+        ax.add_artist(stamps)
     ax.xaxis.set_label_coords(0.5, -(length + pad + (1.3 * fontsize if xlabels else 0.0) + 4.0) / h_pt)
     ax.xaxis.label.set_va("top")
 
@@ -621,10 +695,19 @@ def _light_yticks(ax, n=4, fontsize=7):
     yt = ax.get_yaxis_transform()  # (axes, data)
     ax.add_collection(LineCollection([[(0.0, v), (-length / w_pt, v)] for v in yv], colors="k", linewidths=0.8,
                                      transform=yt, clip_on=False), autolim=False)  # fmt: skip
+    stamps = _Stamps()
     for v, text in zip(yv, yl):
-        ax.text(-(length + pad) / w_pt, v, text, transform=yt, ha="right", va="center", fontsize=fontsize)
+        stamps.add(yt, (-(length + pad) / w_pt, v), text, fontsize, ha="right", va="center")
     label_w = 0.6 * fontsize * max((len(t) for t in yl), default=1)  # width of the widest label (points)
-    ax.yaxis.set_label_coords(-(length + pad + label_w + 4.0) / w_pt, 0.5)
+    x_label = -(length + pad + label_w + 4.0) / w_pt
+    ax.yaxis.set_label_coords(x_label, 0.5)
+    label = ax.yaxis.label
+    if label.get_visible() and label.get_text() and "\n" not in label.get_text() and "$" not in label.get_text():
+        # the label as matplotlib's (ha center, va bottom, turned about its anchor), stamped
+        stamps.add(ax.transAxes, (x_label, 0.5), label.get_text(), label.get_fontsize(), label.get_color(),
+                   ha="center", va="bottom", rotation=90)  # fmt: skip
+        label.set_visible(False)
+    ax.add_artist(stamps)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -81,3 +81,55 @@ def test_the_run_figure_drawn_in_two_phases_is_the_one_pass_drawing_pixel_for_pi
         ax = fig.axes[-1]  # Ps: its time axis spans the traces' times
         t = np.asarray(tr["p_sub_Pa"][0])
         assert ax.get_xlim() == display._padded(float(t[0]), float(t[-1]))
+
+
+def _ink(fig):
+    """The canvas's dark pixels: (row0, row1, col0, col1) of them, and the mask."""
+    fig.canvas.draw()
+    dark = np.asarray(fig.canvas.buffer_rgba())[..., :3].min(axis=2) < 128
+    r, c = np.nonzero(dark)
+    return (r.min(), r.max(), c.min(), c.max()), dark
+
+
+def _near(mask):
+    """The pixels within one of ``mask``'s (each way)."""
+    out = mask.copy()
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            out |= np.roll(np.roll(mask, dr, axis=0), dc, axis=1)
+    return out
+
+
+@pytest.mark.parametrize("text, ha, va, rotation", [
+    ("0.25", "right", "center", 0), ("−1200", "right", "center", 0), ("45", "center", "top", 0),
+    ("1e-05", "left", "baseline", 0), ("Pg (Pa)", "center", "bottom", 90), ("dug (m³/s²)", "center", "bottom", 90),
+    ("ga (cm²)", "left", "top", 90),
+])  # fmt: skip
+def test_a_stamped_text_is_where_and_as_large_as_matplotlibs_text(text, ha, va, rotation):
+    """_Stamps places a text as matplotlib's Text does (the "lp" line box aligned at the anchor,
+    turned about it): the same ink within a pixel each way, about as much of it, and the same
+    shapes."""
+    boxes = []
+    for stamped in (False, True):
+        fig = display._figure(2.0, 2.0, constrained=False, dpi=110)
+        xy = (0.437, 0.512)  # (figure fraction: the anchor off the pixel grid)
+        if stamped:
+            stamps = display._Stamps()
+            stamps.add(fig.transFigure, xy, text, 8, ha=ha, va=va, rotation=rotation)
+            stamps.set_figure(fig)
+            fig.add_artist(stamps)
+        else:
+            fig.text(*xy, text, fontsize=8, ha=ha, va=va, rotation=rotation, rotation_mode="anchor")
+        boxes.append(_ink(fig))
+    (mpl_box, mpl), (ours_box, ours) = boxes
+    assert np.abs(np.subtract(mpl_box, ours_box)).max() <= 1, (mpl_box, ours_box)
+    assert abs(int(ours.sum()) - int(mpl.sum())) <= 0.15 * mpl.sum()  # as bold
+    # the same glyphs the same way round: nearly every dark pixel beside one of the other's
+    assert (ours & _near(mpl)).sum() >= 0.9 * ours.sum() and (mpl & _near(ours)).sum() >= 0.9 * mpl.sum()
+
+
+def test_stamps_refuse_what_they_cannot_lay_out():
+    stamps = display._Stamps()
+    for text, rotation in (("two\nlines", 0), ("$x^2$", 0), ("x", 45)):
+        with pytest.raises(ValueError, match="_Stamps"):
+            stamps.add(None, (0, 0), text, 8, rotation=rotation)
