@@ -259,22 +259,33 @@ class _Stamps(Artist):
 
         flags = get_hinting_flag()
         antialiased = mpl.rcParams["text.antialiased"]
+        # the figure's rendered strings, {(font, size, dpi, hinting, antialiasing[, text]): "lp"'s
+        # height and descent, or the string's (coverage, width, height, descent, bitmap offset)}:
+        # kept with the figure (laying out "lp" and a string takes FreeType 0.1-0.2 ms each), not
+        # beyond it, so that a run's figure costs what it costs, however many came before it
+        done = getattr(self.figure, "_synth_stamped", None)
+        if done is None:
+            done = self.figure._synth_stamped = {}
         gc = renderer.new_gc()
         self._set_gc_clip(gc)
         for transform, xy, text, fontsize, colour, ha, va, rotation in self.items:
             if not text:
                 continue
-            font = get_font(findfont(FontProperties(size=fontsize)))
-            font.clear()
-            font.set_size(fontsize, renderer.dpi)
-            font.set_text("lp", 0.0, flags=flags)  # the line's height and depth (matplotlib's Text)
-            h_lp, d_lp = font.get_width_height()[1] / 64.0, font.get_descent() / 64.0
-            font.set_text(text, 0.0, flags=flags)
-            w, h = (v / 64.0 for v in font.get_width_height())
-            d = font.get_descent() / 64.0
-            xo = font.get_bitmap_offset()[0] / 64.0
-            font.draw_glyphs_to_bitmap(antialiased=antialiased)
-            cover = np.asarray(font.get_image())
+            fname = findfont(FontProperties(size=fontsize))
+            key = (fname, fontsize, renderer.dpi, flags, antialiased)
+            if (key, text) not in done:
+                font = get_font(fname)
+                font.clear()
+                font.set_size(fontsize, renderer.dpi)
+                if key not in done:  # the line's height and depth, as matplotlib's Text takes them
+                    font.set_text("lp", 0.0, flags=flags)
+                    done[key] = font.get_width_height()[1] / 64.0, font.get_descent() / 64.0
+                font.set_text(text, 0.0, flags=flags)
+                w, h = (v / 64.0 for v in font.get_width_height())
+                font.draw_glyphs_to_bitmap(antialiased=antialiased)
+                done[key, text] = (np.array(font.get_image()), w, h, font.get_descent() / 64.0,
+                                   font.get_bitmap_offset()[0] / 64.0)  # fmt: skip
+            (h_lp, d_lp), (cover, w, h, d, xo) = done[key], done[key, text]
             if not cover.size:
                 continue
             lh, ld = max(h, h_lp), max(d, d_lp)
