@@ -9,6 +9,7 @@ figure).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,16 +40,19 @@ def _figure(w: float, h: float, constrained: bool = True, dpi: int = 120) -> Fig
 
 
 def save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` as PNG at the resolution it was drawn for (synth.results.png:
-    the pixels of savefig's PNG, written in a tenth of Pillow's time).  A :class:`RunFigure`
-    unchanged since it was finished is written as drawn, without drawing it again; any other
-    figure is drawn first."""
+    """Write ``fig`` to ``path`` as PNG at the resolution it was drawn for, with its own face
+    colour (synth.results.png, in a tenth of Pillow's time: the pixels that savefig writes with
+    matplotlib's default savefig settings; the ``savefig.*`` settings are not read).  A
+    :class:`RunFigure` unchanged since it was finished is written as drawn, without drawing it
+    again; any other figure is drawn first (on an Agg canvas, given one where it has another)."""
     import matplotlib
 
     from .results import png
 
+    if not isinstance(fig.canvas, FigureCanvasAgg):  # (an unpickled figure's canvas, say)
+        FigureCanvasAgg(fig)
     if not (getattr(fig, "_run_figure_drawn", False) and not fig.stale):
-        fig.canvas.draw()  # what savefig draws at the figure's own dpi and face colour
+        fig.canvas.draw()
     return png.write(path, np.asarray(fig.canvas.buffer_rgba()), dpi=fig.dpi,
                      software=f"matplotlib version {matplotlib.__version__}, synth.results.png")  # fmt: skip
 
@@ -198,7 +202,7 @@ def _padded(lo, hi, margin=0.05):
 
 
 class _Raster(Artist):
-    """An RGBA image (rows top to bottom) of exactly its axes' pixels, put on the canvas as it is,
+    """An RGBA image (stored bottom row first) of exactly its axes' pixels, put on the canvas as it is,
     at the axes' lower-left pixel: :func:`_draw`'s traces.  An AxesImage would resample it onto
     the same pixels, which was a fifth of the run figure's drawing."""
 
@@ -224,86 +228,167 @@ class _Raster(Artist):
 
 
 class _Stamps(Artist):
-    """Single-line texts put on the canvas as images of their glyphs, without matplotlib's Text
-    machinery: the run figure's tick labels and value-axis labels.  Each text is rendered by
-    FreeType through matplotlib's own FT2Font (the font that matplotlib picks for the size, its
-    hinting and antialiasing), in one call for the whole string, and placed as matplotlib places a
-    text: the box of the string's advance and of the line height of "lp" aligned at the anchor
-    (``ha``, ``va``), then turned about the anchor (``rotation`` 0 or 90 degrees, matplotlib's
-    ``rotation_mode="anchor"``), within a pixel.  matplotlib's Text, laid out and drawn glyph by
-    glyph, took half of the run figure's second phase, on the critical path after the synthesis.
+    """Single-line texts put on an Agg canvas as images of their glyphs, without matplotlib's Text
+    machinery: the run figure's tick labels and value-axis labels.  matplotlib's Text, laid out
+    and drawn glyph by glyph, took half of the run figure's second phase, on the critical path
+    after the synthesis; this takes a tenth of that.
+
+    Each string is rendered by FreeType through matplotlib's own FT2Font, as Agg's renderer
+    prepares it (the font list matplotlib finds for the text's font properties, fallbacks
+    included, the size, the hinting, the antialiasing), in one call for the whole string, and
+    placed as matplotlib's Agg renderer places a text: the box of the string's advance and the
+    line height of "lp", aligned at the anchor (``ha``, ``va``) and turned about it (``rotation``
+    0 or 90 degrees, ``rotation_mode="anchor"``), the bitmap one canvas pixel under its descent
+    line, as matplotlib 3.8-3.10's draw_text_image puts it (its ``y + 1``).  matplotlib 3.11
+    renders each glyph at its own subpixel origin instead; there the pixel is taken in the
+    text's own frame, turned with it, which is what matches its texts.  Against matplotlib 3.8,
+    3.10 and 3.11 (tests/test_display.py): each text's ink within two pixels of its Text's, its
+    centre within 1.5 pixels, the mean offset under 0.6 pixels each way.
+
+    A text that this cannot render as matplotlib would is drawn by a matplotlib Text made for
+    the occasion, with the same properties: a line break, mathtext (``$``), TeX
+    (``text.usetex``), another angle, or a renderer other than Agg (a PDF or SVG keeps real text).
 
     :meth:`add` takes what :meth:`Axes.text` takes for these: a point in ``transform``'s
-    coordinates, the string, its size, colour and alignment.  Texts with a line break or a ``$``
-    (mathtext) are not for this artist."""
+    coordinates, the string, its font properties (or size), colour and alignment; or an axis
+    label (``label``, a Text kept invisible), whose text, position, font and colour are read when
+    the stamp is drawn, so that a label changed later is drawn changed."""
 
     zorder = 3  # as texts
 
     def __init__(self):
         super().__init__()
         self.set_clip_on(False)  # beside the axes, as the tick labels are
-        self.items = []  # (transform, (x, y), text, fontsize, colour, ha, va, rotation)
+        self.items = []
 
-    def add(self, transform, xy, text, fontsize, colour="k", ha="left", va="baseline", rotation=0):
-        if "\n" in text or "$" in text or rotation not in (0, 90):
-            raise ValueError(f"_Stamps: a single line without mathtext at 0 or 90 degrees, not {text!r} at {rotation}")
-        self.items.append((transform, xy, text, fontsize, colour, ha, va, rotation))
-
-    def draw(self, renderer) -> None:
-        if not self.get_visible():
-            return
+    def add(self, transform=None, xy=None, text="", fontsize=None, colour=None, ha="left", va="baseline",
+            rotation=0, *, label=None) -> None:
+        """A text at ``xy`` (``transform``'s coordinates), or the axis label ``label`` where it
+        stands; ``colour`` None: ``text.color``, as for a Text."""
         import matplotlib as mpl
-        from matplotlib.backends.backend_agg import get_hinting_flag
+        from matplotlib.font_manager import FontProperties
+
+        self.items.append({"transform": transform, "xy": xy, "text": text, "label": label, "ha": ha, "va": va,
+                           "rotation": rotation, "prop": FontProperties(size=fontsize),
+                           "colour": mpl.rcParams["text.color"] if colour is None else colour, "alpha": None,
+                           "antialiased": mpl.rcParams["text.antialiased"]})  # fmt: skip
+
+    def _resolved(self, item) -> dict:
+        """The item as it is now (a label's text, place, font and colour read from it)."""
+        label = item["label"]
+        if label is None:
+            return item
+        return {**item, "text": label.get_text(), "transform": label.get_transform(), "xy": label.get_position(),
+                "prop": label.get_fontproperties(), "colour": label.get_color(), "alpha": label.get_alpha(),
+                "ha": label.get_horizontalalignment(), "va": label.get_verticalalignment(),
+                "rotation": label.get_rotation(),
+                "antialiased": getattr(label, "get_antialiased", lambda: item["antialiased"])()}  # fmt: skip
+
+    @staticmethod
+    def _stampable(it, renderer) -> bool:
+        import matplotlib as mpl
+        from matplotlib.backends.backend_agg import RendererAgg
+
+        t = it["text"]
+        return (isinstance(renderer, RendererAgg) and not mpl.rcParams["text.usetex"] and "\n" not in t
+                and "$" not in t and it["rotation"] in (0, 90) and it["ha"] in ("left", "center", "right")
+                and it["va"] in ("bottom", "baseline", "center", "top"))  # fmt: skip
+
+    def _text(self, it, figure=None):
+        """The matplotlib Text of a resolved item (for what a stamp cannot render), in ``figure``
+        (default this artist's)."""
+        from matplotlib.text import Text
+
+        t = Text(*it["xy"], it["text"], fontproperties=it["prop"], color=it["colour"], alpha=it["alpha"],
+                 ha=it["ha"], va=it["va"], rotation=it["rotation"], rotation_mode="anchor",
+                 transform=it["transform"], antialiased=it["antialiased"])  # fmt: skip
+        t.set_figure(self.figure if figure is None else figure)
+        return t
+
+    def _placed(self, renderer):
+        """Each text as (RGBA rows bottom first, x, y of its lower left pixel), or a Text."""
+        from matplotlib.backends.backend_agg import RendererAgg, get_hinting_flag
         from matplotlib.colors import to_rgba
-        from matplotlib.font_manager import FontProperties, findfont, get_font
+        from matplotlib.font_manager import findfont, fontManager, get_font
 
         flags = get_hinting_flag()
-        antialiased = mpl.rcParams["text.antialiased"]
-        # the figure's rendered strings, {(font, size, dpi, hinting, antialiasing[, text]): "lp"'s
+        glyphwise = hasattr(RendererAgg, "_draw_text_glyphs_and_boxes")  # matplotlib 3.11's Agg text
+        # the figure's rendered strings, {(fonts, size, dpi, hinting, antialiasing[, text]): "lp"'s
         # height and descent, or the string's (coverage, width, height, descent, bitmap offset)}:
         # kept with the figure (laying out "lp" and a string takes FreeType 0.1-0.2 ms each), not
         # beyond it, so that a run's figure costs what it costs, however many came before it
         done = getattr(self.figure, "_synth_stamped", None)
         if done is None:
             done = self.figure._synth_stamped = {}
-        gc = renderer.new_gc()
-        self._set_gc_clip(gc)
-        for transform, xy, text, fontsize, colour, ha, va, rotation in self.items:
-            if not text:
+        for item in self.items:
+            it = self._resolved(item)
+            if not it["text"]:
                 continue
-            fname = findfont(FontProperties(size=fontsize))
-            key = (fname, fontsize, renderer.dpi, flags, antialiased)
-            if (key, text) not in done:
-                font = get_font(fname)
+            if not self._stampable(it, renderer):
+                yield self._text(it)
+                continue
+            prop, aa = it["prop"], it["antialiased"]
+            size = prop.get_size_in_points()
+            find = getattr(fontManager, "_find_fonts_by_props", None)  # (Agg's own font list, fallbacks)
+            fonts = tuple(find(prop)) if find is not None else (findfont(prop),)
+            key = (fonts, size, renderer.dpi, flags, aa)
+            if (key, it["text"]) not in done:
+                font = get_font(list(fonts))
                 font.clear()
-                font.set_size(fontsize, renderer.dpi)
+                font.set_size(size, renderer.dpi)
                 if key not in done:  # the line's height and depth, as matplotlib's Text takes them
                     font.set_text("lp", 0.0, flags=flags)
                     done[key] = font.get_width_height()[1] / 64.0, font.get_descent() / 64.0
-                font.set_text(text, 0.0, flags=flags)
+                font.set_text(it["text"], 0.0, flags=flags)
                 w, h = (v / 64.0 for v in font.get_width_height())
-                font.draw_glyphs_to_bitmap(antialiased=antialiased)
-                done[key, text] = (np.array(font.get_image()), w, h, font.get_descent() / 64.0,
-                                   font.get_bitmap_offset()[0] / 64.0)  # fmt: skip
-            (h_lp, d_lp), (cover, w, h, d, xo) = done[key], done[key, text]
+                font.draw_glyphs_to_bitmap(antialiased=aa)
+                done[key, it["text"]] = (np.array(font.get_image()), w, h, font.get_descent() / 64.0,
+                                         font.get_bitmap_offset()[0] / 64.0)  # fmt: skip
+            (h_lp, d_lp), (cover, w, h, d, xo) = done[key], done[key, it["text"]]
             if not cover.size:
                 continue
             lh, ld = max(h, h_lp), max(d, d_lp)
-            bx = {"left": 0.0, "center": -w / 2, "right": -w}[ha]
-            by = {"bottom": 0.0, "baseline": -ld, "center": -lh / 2, "top": -lh}[va]
-            x0, y0 = bx + xo, by + ld - d  # the bitmap's lower left, from the anchor (unturned)
+            bx = {"left": 0.0, "center": -w / 2, "right": -w}[it["ha"]]
+            by = {"bottom": 0.0, "baseline": -ld, "center": -lh / 2, "top": -lh}[it["va"]]
+            # the bitmap's lower left from the anchor, unturned, on the descent line
+            x0, y0 = bx + xo, by + ld - d
+            if glyphwise:  # (3.11: a pixel under it, turned with the text, measured against its Text)
+                y0 -= 1.0
             x1, y1 = x0 + cover.shape[1], y0 + cover.shape[0]
-            if rotation == 90:  # (dx, dy) -> (-dy, dx): the lower left becomes (-y1, x0)
+            if it["rotation"] == 90:  # (dx, dy) -> (-dy, dx): the lower left becomes (-y1, x0)
                 cover = np.rot90(cover)
                 x0, y0 = -y1, x0
-            ax_, ay_ = transform.transform(xy)
+            if not glyphwise:  # (3.8-3.10: draw_text_image puts the bitmap a canvas pixel lower, its y + 1)
+                y0 -= 1.0
+            ax_, ay_ = it["transform"].transform(it["xy"])
+            r, g, b, a = to_rgba(it["colour"], it["alpha"])
             rgba = np.empty(cover.shape + (4,), dtype=np.uint8)
-            r, g, b, a = to_rgba(colour)
             rgba[..., :3] = np.round(np.array([r, g, b]) * 255).astype(np.uint8)
             rgba[..., 3] = np.round(cover * a).astype(np.uint8) if a < 1 else cover
-            renderer.draw_image(gc, int(round(ax_ + x0)), int(round(ay_ + y0)), np.ascontiguousarray(rgba[::-1]))
+            yield np.ascontiguousarray(rgba[::-1]), int(round(ax_ + x0)), int(round(ay_ + y0))
+
+    def draw(self, renderer) -> None:
+        if not self.get_visible():
+            return
+        gc = renderer.new_gc()
+        self._set_gc_clip(gc)
+        for placed in self._placed(renderer):
+            if isinstance(placed, Artist):
+                placed.draw(renderer)
+            else:
+                renderer.draw_image(gc, *placed[1:], placed[0])
         gc.restore()
         self.stale = False
+
+    def get_window_extent(self, renderer=None):
+        """The box of every text drawn (for a tight bounding box: savefig's bbox_inches="tight")."""
+        from matplotlib.transforms import Bbox
+
+        if renderer is None:
+            renderer = self.figure._get_renderer()
+        boxes = [p.get_window_extent(renderer) if isinstance(p, Artist)
+                 else Bbox.from_bounds(p[1], p[2], p[0].shape[1], p[0].shape[0]) for p in self._placed(renderer)]  # fmt: skip
+        return Bbox.union(boxes) if boxes else Bbox.null()
 
 
 def _draw(ax, traces, dpi, xlim=None, ylim=None, handles=True):
@@ -668,7 +753,7 @@ def _tick_labels(lim, n):
     return vals, (fmt.format_ticks(vals) if vals else [])
 
 
-# Tick marks as one line collection per axis and their labels as plain texts, with the axis labels
+# Tick marks as one line collection per axis and their labels as stamps (_Stamps), with the axis labels
 # placed beside them: matplotlib's own ticks are two lines and two texts each, set up for every tick
 # of every panel, and took most of the run figure's time.  (matplotlib's default length and pad of
 # 3.5 points; its own ticks set off with ax.set_xticks([]) / ax.set_yticks([]).)
@@ -709,15 +794,12 @@ def _light_yticks(ax, n=4, fontsize=7):
     stamps = _Stamps()
     for v, text in zip(yv, yl):
         stamps.add(yt, (-(length + pad) / w_pt, v), text, fontsize, ha="right", va="center")
-    label_w = 0.6 * fontsize * max((len(t) for t in yl), default=1)  # width of the widest label (points)
-    x_label = -(length + pad + label_w + 4.0) / w_pt
-    ax.yaxis.set_label_coords(x_label, 0.5)
-    label = ax.yaxis.label
-    if label.get_visible() and label.get_text() and "\n" not in label.get_text() and "$" not in label.get_text():
-        # the label as matplotlib's (ha center, va bottom, turned about its anchor), stamped
-        stamps.add(ax.transAxes, (x_label, 0.5), label.get_text(), label.get_fontsize(), label.get_color(),
-                   ha="center", va="bottom", rotation=90)  # fmt: skip
-        label.set_visible(False)
+    shown = [re.sub(r"\\mathdefault\{(.*?)\}", r"\1", t).replace("$", "") for t in yl]  # (mathtext's markup)
+    label_w = 0.6 * fontsize * max((len(t) for t in shown), default=1)  # width of the widest label (points)
+    ax.yaxis.set_label_coords(-(length + pad + label_w + 4.0) / w_pt, 0.5)
+    if ax.yaxis.label.get_visible():  # the label stamped where it stands (read when drawn), matplotlib's hidden
+        stamps.add(label=ax.yaxis.label)
+        ax.yaxis.label.set_visible(False)
     ax.add_artist(stamps)
 
 

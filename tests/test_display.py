@@ -100,36 +100,142 @@ def _near(mask):
     return out
 
 
-@pytest.mark.parametrize("text, ha, va, rotation", [
-    ("0.25", "right", "center", 0), ("−1200", "right", "center", 0), ("45", "center", "top", 0),
-    ("1e-05", "left", "baseline", 0), ("Pg (Pa)", "center", "bottom", 90), ("dug (m³/s²)", "center", "bottom", 90),
-    ("ga (cm²)", "left", "top", 90),
-])  # fmt: skip
-def test_a_stamped_text_is_where_and_as_large_as_matplotlibs_text(text, ha, va, rotation):
+_STAMP_CASES = [("0.25", "right", "center", 0), ("−1200", "right", "center", 0), ("45", "center", "top", 0),
+                ("1e-05", "left", "baseline", 0), ("Pg (Pa)", "center", "bottom", 90),
+                ("dug (m³/s²)", "center", "bottom", 90), ("ga (cm²)", "left", "top", 90)]  # fmt: skip
+
+
+def _centroid(fig):
+    """The centre of the canvas's ink, each pixel weighted by its darkness (antialiased edges
+    count as much as they are dark), and the ink's amount (the darkness summed)."""
+    a = 255.0 - np.asarray(fig.canvas.buffer_rgba())[..., :3].min(axis=2)
+    r, c = np.mgrid[: a.shape[0], : a.shape[1]]
+    return ((a * r).sum() / a.sum(), (a * c).sum() / a.sum()), a.sum()
+
+
+def _text_or_stamp(stamped, text, ha, va, rotation, dpi, size, xy):
+    fig = display._figure(2.0, 2.0, constrained=False, dpi=dpi)
+    if stamped:
+        stamps = display._Stamps()
+        stamps.add(fig.transFigure, xy, text, size, ha=ha, va=va, rotation=rotation)
+        stamps.set_figure(fig)
+        fig.add_artist(stamps)
+    else:
+        fig.text(*xy, text, fontsize=size, ha=ha, va=va, rotation=rotation, rotation_mode="anchor")
+    return (*_ink(fig), _centroid(fig))
+
+
+def test_a_stamped_text_is_where_and_as_large_as_matplotlibs_text():
     """_Stamps places a text as matplotlib's Text does (the "lp" line box aligned at the anchor,
-    turned about it): the same ink within a pixel each way, about as much of it, and the same
-    shapes."""
-    boxes = []
-    for stamped in (False, True):
-        fig = display._figure(2.0, 2.0, constrained=False, dpi=110)
-        xy = (0.437, 0.512)  # (figure fraction: the anchor off the pixel grid)
-        if stamped:
-            stamps = display._Stamps()
-            stamps.add(fig.transFigure, xy, text, 8, ha=ha, va=va, rotation=rotation)
-            stamps.set_figure(fig)
-            fig.add_artist(stamps)
-        else:
-            fig.text(*xy, text, fontsize=8, ha=ha, va=va, rotation=rotation, rotation_mode="anchor")
-        boxes.append(_ink(fig))
-    (mpl_box, mpl), (ours_box, ours) = boxes
-    assert np.abs(np.subtract(mpl_box, ours_box)).max() <= 1, (mpl_box, ours_box)
-    assert abs(int(ours.sum()) - int(mpl.sum())) <= 0.15 * mpl.sum()  # as bold
-    # the same glyphs the same way round: nearly every dark pixel beside one of the other's
-    assert (ours & _near(mpl)).sum() >= 0.9 * ours.sum() and (mpl & _near(ours)).sum() >= 0.9 * mpl.sum()
+    turned about it), for seven texts at three sizes, three resolutions and three anchors off the
+    pixel grid: the ink's box within two pixels each way and its centre within 1.5 pixels, about
+    as much ink, the same shapes; and no offset common to all (the mean of the centres' offsets
+    under 0.6 pixels each way, which a constant pixel's error would exceed)."""
+    offsets = {0: [], 90: []}
+    for text, ha, va, rotation in _STAMP_CASES:
+        for dpi in (100, 110, 120):
+            for size in (7, 8, 10):
+                for xy in ((0.437, 0.512), (0.5, 0.5), (0.3131, 0.7777)):
+                    (mpl_box, mpl, (mpl_c, mpl_ink)), (ours_box, ours, (ours_c, ours_ink)) = (
+                        _text_or_stamp(stamped, text, ha, va, rotation, dpi, size, xy) for stamped in (False, True))
+                    case = (text, dpi, size, xy)
+                    assert np.abs(np.subtract(mpl_box, ours_box)).max() <= 2, (case, mpl_box, ours_box)
+                    d = np.subtract(ours_c, mpl_c)
+                    assert np.abs(d).max() <= 1.5, (case, d)
+                    offsets[rotation].append(d)
+                    assert abs(ours_ink - mpl_ink) <= 0.15 * mpl_ink, case  # as bold
+                    # the same glyphs the same way round: nearly every dark pixel near one of the other's
+                    assert (ours & _near(_near(mpl))).sum() >= 0.9 * ours.sum(), case
+                    assert (mpl & _near(_near(ours))).sum() >= 0.9 * mpl.sum(), case
+    for rotation, ds in offsets.items():
+        assert np.abs(np.mean(ds, axis=0)).max() < 0.6, (rotation, np.mean(ds, axis=0))
 
 
-def test_stamps_refuse_what_they_cannot_lay_out():
-    stamps = display._Stamps()
-    for text, rotation in (("two\nlines", 0), ("$x^2$", 0), ("x", 45)):
-        with pytest.raises(ValueError, match="_Stamps"):
-            stamps.add(None, (0, 0), text, 8, rotation=rotation)
+def test_what_a_stamp_cannot_render_is_drawn_by_matplotlib():
+    """Mathtext, a line break, another angle or alignment: a matplotlib Text, the same ink."""
+    for text, rotation, ha in (("$x^2$", 0, "left"), ("two\nlines", 0, "left"), ("tilted", 30, "left"),
+                               ("mid", 0, "center")):  # fmt: skip
+        va = "center_baseline" if text == "mid" else "bottom"
+        boxes = []
+        for stamped in (False, True):
+            fig = display._figure(2.0, 2.0, constrained=False, dpi=110)
+            if stamped:
+                stamps = display._Stamps()
+                stamps.add(fig.transFigure, (0.4, 0.5), text, 9, ha=ha, va=va, rotation=rotation)
+                stamps.set_figure(fig)
+                fig.add_artist(stamps)
+            else:
+                fig.text(0.4, 0.5, text, fontsize=9, ha=ha, va=va, rotation=rotation, rotation_mode="anchor")
+            boxes.append(_ink(fig))
+        assert boxes[0][0] == boxes[1][0] and np.array_equal(boxes[0][1], boxes[1][1]), text
+
+
+def _ticked(label, **rc):
+    """A panel with light value ticks and its label (the run figure's), drawn."""
+    import matplotlib as mpl
+
+    with mpl.rc_context(rc):
+        fig = display._figure(3.0, 2.0, constrained=False, dpi=110)
+        ax = fig.add_axes((0.3, 0.2, 0.6, 0.7))
+        ax.set_ylim(-1250.0, 1250.0)
+        ax.set_ylabel(label, fontsize=8)
+        ax.set_yticks([])
+        display._light_yticks(ax)
+        fig.canvas.draw()
+    return fig, ax
+
+
+def test_an_axis_label_changed_after_drawing_is_drawn_changed():
+    fig, ax = _ticked("Pg (Pa)")
+    before = np.array(fig.canvas.buffer_rgba())
+    ax.set_ylabel("flow (L/s)", fontsize=8)
+    fig.canvas.draw()
+    changed = np.array(fig.canvas.buffer_rgba())
+    fresh, _ = _ticked("flow (L/s)")
+    assert not np.array_equal(before, changed)
+    assert np.array_equal(changed, np.array(fresh.canvas.buffer_rgba()))
+
+
+@pytest.mark.filterwarnings("ignore:cmr10 font should ideally be used with mathtext")
+def test_stamped_labels_follow_the_text_settings_and_keep_their_place_in_a_tight_box():
+    """text.color colours them; a font without a glyph falls back as matplotlib's text does (no
+    missing-glyph box); mathtext tick labels (axes.formatter.use_mathtext) are drawn by
+    matplotlib; a tight bounding box holds them."""
+    fig, ax = _ticked("Pg (Pa)", **{"text.color": "red"})
+    rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+    left = int(ax.get_window_extent().x0)
+    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 100) & (rgb[..., 2] < 100)
+    assert red[:, :left].sum() > 50  # the labels left of the panel are red
+    for rc in ({"font.family": ["cmr10", "DejaVu Sans"]}, {"axes.formatter.use_mathtext": True}):
+        fig, ax = _ticked("Pg (Pa)", **rc)
+        ours = np.asarray(fig.canvas.buffer_rgba())[..., :3].min(axis=2) < 128
+        import matplotlib as mpl
+
+        with mpl.rc_context(rc):  # matplotlib's own texts at the same places
+            ref = display._figure(3.0, 2.0, constrained=False, dpi=110)
+            for a in ax.get_children():
+                if isinstance(a, display._Stamps):
+                    for item in a.items:
+                        ref.add_artist(a._text(a._resolved(item), ref))
+            ref.canvas.draw()
+        theirs = np.asarray(ref.canvas.buffer_rgba())[..., :3].min(axis=2) < 128
+        w = left - 6  # the labels, not the tick marks (3.5 points: 5.3 pixels)
+        assert abs(int(ours[:, :w].sum()) - int(theirs[:, :w].sum())) <= 0.2 * theirs[:, :w].sum(), rc
+    fig, ax = _ticked("Pg (Pa)")
+    stamps = [a for a in ax.get_children() if isinstance(a, display._Stamps)]
+    tight = fig.get_tightbbox(fig.canvas.get_renderer())
+    assert tight.x0 * fig.dpi <= min(s.get_window_extent().x0 for s in stamps) + 1
+
+
+def test_a_vector_figure_keeps_its_labels_as_text():
+    import io
+
+    import matplotlib as mpl
+
+    fig, ax = _ticked("Pg (Pa)")
+    buf = io.StringIO()
+    with mpl.rc_context({"svg.fonttype": "none"}):
+        fig.savefig(buf, format="svg")
+    svg = buf.getvalue()
+    _, labels = display._tick_labels(ax.get_ylim(), 4)
+    assert "Pg (Pa)" in svg and labels and all(f">{t}<" in svg for t in labels), labels
