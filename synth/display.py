@@ -595,15 +595,13 @@ class RunFigure:
                 _light_yticks(ax)
         axes[3].set_xlabel("time (s)")
         axes[-1].set_xlabel("time (s)")
-        self.legends = {}  # id(axes): its legend, laid out now and drawn over the traces
         for ax, specs, _, legend in self.pending:  # frame and value axis: drawn over the traces, with them
             for s in ax.spines.values():
                 s.set_visible(False)
             ax.yaxis.set_visible(False)
-            if legend is not None:  # (its place, "upper right", is the axes', not the signals')
+            if legend is not None:  # laid out now, drawn over the traces ("upper right" is the axes' place)
                 _legend_handles(ax, [spec[2:] for spec in specs])
-                self.legends[id(ax)] = leg = ax.legend(**legend)
-                leg.set_visible(False)
+                ax.legend(**legend).set_visible(False)
         if self.art is not None:
             for ax in self.art[:2]:  # the narrowest area and its place: drawn with the signals
                 ax.set_visible(False)
@@ -627,9 +625,9 @@ class RunFigure:
                 s.set_visible(True)
             ax.yaxis.set_visible(True)
             new = set(ax.get_children()) - before | set(ax.spines.values()) | {ax.yaxis}
-            if id(ax) in self.legends:
-                self.legends[id(ax)].set_visible(True)
-                new.add(self.legends[id(ax)])
+            if legend is not None:
+                ax.get_legend().set_visible(True)
+                new.add(ax.get_legend())
             for artist in sorted((c for c in ax.get_children() if c in new), key=lambda c: c.get_zorder()):
                 artist.draw(renderer)
         if self.art is not None:

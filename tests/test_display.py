@@ -156,17 +156,7 @@ def test_what_a_stamp_cannot_render_is_drawn_by_matplotlib():
     for text, rotation, ha in (("$x^2$", 0, "left"), ("two\nlines", 0, "left"), ("tilted", 30, "left"),
                                ("mid", 0, "center")):  # fmt: skip
         va = "center_baseline" if text == "mid" else "bottom"
-        boxes = []
-        for stamped in (False, True):
-            fig = display._figure(2.0, 2.0, constrained=False, dpi=110)
-            if stamped:
-                stamps = display._Stamps()
-                stamps.add(fig.transFigure, (0.4, 0.5), text, 9, ha=ha, va=va, rotation=rotation)
-                stamps.set_figure(fig)
-                fig.add_artist(stamps)
-            else:
-                fig.text(0.4, 0.5, text, fontsize=9, ha=ha, va=va, rotation=rotation, rotation_mode="anchor")
-            boxes.append(_ink(fig))
+        boxes = [_text_or_stamp(stamped, text, ha, va, rotation, 110, 9, (0.4, 0.5)) for stamped in (False, True)]
         assert boxes[0][0] == boxes[1][0] and np.array_equal(boxes[0][1], boxes[1][1]), text
 
 

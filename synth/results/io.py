@@ -14,6 +14,12 @@ from pathlib import Path
 
 from ..exceptions import InputError
 
+try:  # zlib-ng (a dependency): the same CRC-32 and deflate streams as zlib's, several times quicker
+    # (synth.results.npzstream's CRC-32, synth.results.png's deflate); zlib where it is absent
+    from zlib_ng import zlib_ng as zlib
+except ImportError:  # pragma: no cover -- the package absent (an install with --no-deps)
+    import zlib
+
 
 def libc_function(names, argtypes, restype=None):
     """The first of the C library's functions ``names`` that exists, with its ``argtypes`` and

@@ -29,14 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import libc_function
+from .io import libc_function, zlib
 
-try:  # zlib-ng's CRC-32 folds 16 bytes at a time with carry-less multiplication (PCLMULQDQ /
-    # VPCLMULQDQ): 10 GB/s here against zlib 1.2's 2-3 GB/s, the largest part of the writer's work
-    # (0.09 of its 0.25 s for 60 s of signals).  The same CRC-32 (ISO 3309), the same value.
-    from zlib_ng.zlib_ng import crc32
-except ImportError:  # pragma: no cover -- the package absent (an install with --no-deps)
-    from zlib import crc32
+# zlib-ng's CRC-32 folds 16 bytes at a time with carry-less multiplication (PCLMULQDQ /
+# VPCLMULQDQ): 10 GB/s here against zlib 1.2's 2-3 GB/s, the largest part of the writer's work
+# (0.09 of its 0.25 s for 60 s of signals).  The same CRC-32 (ISO 3309), the same value.
+crc32 = zlib.crc32
 
 _DOS_TIME, _DOS_DATE = 0, (0 << 9) | (1 << 5) | 1  # 1980-01-01 00:00:00
 _VERSION = 45  # 4.5: ZIP64

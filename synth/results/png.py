@@ -22,10 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-try:  # zlib-ng's deflate: 2.5x zlib 1.2's speed at level 2 on a figure (module docstring)
-    from zlib_ng import zlib_ng as _zlib
-except ImportError:  # pragma: no cover -- the package absent (an install with --no-deps)
-    import zlib as _zlib
+from .io import zlib as _zlib  # zlib-ng's deflate: 2.5x zlib 1.2's speed at level 2 on a figure (module docstring)
 
 #: deflate level (1 fastest .. 9 smallest): 2 gives a file smaller than Pillow's level 3
 LEVEL = 2
