@@ -72,6 +72,7 @@ def _cmd_posture(args) -> int:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
+    from .scenario import sources
     from .scenario.core import Scenario
 
     progress = False if args.no_progress else None
@@ -89,20 +90,19 @@ def _cmd_run(args) -> int:
             raise InputError("give either CONFIG.toml or --config, not both")
         if args.channels or args.emg_kind or args.emg_rate:
             raise InputError("--channels, --emg-kind and --emg-rate need an EMG file")
-        sc = Scenario.from_config(src)
-    elif src is None:
-        sc = Scenario.bundled(config=args.config, **emg_opts)
-    else:
-        sc = Scenario.from_files(emg=src, config=args.config, **emg_opts)
+        opened = sources.open_run(config=src)
+    else:  # the inputs are opened first, then the scenario is made of them (docs/architecture.md)
+        opened = sources.open_run(src, args.config, bundled=src is None, **emg_opts)
+    sc = Scenario.of(*opened)
     if args.articulation:
         sc = sc.with_articulation(args.articulation, tier=args.tier, table=args.phone_table)
     elif args.tier or args.phone_table:
         raise InputError("--tier and --phone-table go with --articulation phones.TextGrid")
     for line in sc.emg_activation.log if sc.emg_activation is not None else ():
         print(line, file=sys.stderr)
+    extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     res = sc.write(args.output, force=args.force, progress=progress, threads=args.threads, figure=not args.no_figure)
     m = res["model"]
-    extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     fig = "" if args.no_figure else " figure.png,"
     print(f"wrote {args.output}/audio.wav, signals.npz,{fig} run.json{extra} "
           f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)")

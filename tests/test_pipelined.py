@@ -27,7 +27,7 @@ from synth.scenario import config
 
 def _short_blocks(monkeypatch):
     """write_run's engine in blocks of 0.1 s (three blocks for 0.3 s)."""
-    monkeypatch.setattr(writing, "run", functools.partial(pipeline.run, block_s=0.1))
+    monkeypatch.setattr(writing, "Engine", functools.partial(pipeline.Engine, block_s=0.1))
 
 
 def _cfg(tmp_path, duration_s=0.3):

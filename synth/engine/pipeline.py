@@ -38,7 +38,7 @@ def _check_cancel(cancel) -> None:
 
 @translating
 def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BLOCK_S,
-        keep_posture: bool = False, threads: int = 1, cancel=None, warm=None) -> dict:
+        keep_posture: bool = False, threads: int = 1, cancel=None, warm=None, engine=None) -> dict:
     """Synthesize the whole run into ``sink`` (an :class:`Engine` stepped to the end); returns
     :meth:`Engine.summary`.  Memory stays bounded: only a few blocks are held at a time.
 
@@ -58,10 +58,13 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
     once set, the run stops there with :class:`RunCancelled` (synth studio: a request whose client
     has gone).  ``warm``: a callable run once on the executor while the kernel runs (threads = 2;
     synth.scenario.writing imports the figure's module with it); its error is left to whoever
-    needs what it prepared."""
+    needs what it prepared.  ``engine``: an :class:`Engine` of ``model`` made already, which
+    ``block_s`` and ``keep_posture`` made (synth.scenario.writing makes it before the sink opens
+    signals.npz)."""
     if threads not in (1, 2):
         raise InputError(f"threads = {threads!r} is outside the allowed values 1 (serial) and 2 (pipelined)")
-    engine = Engine(model, block_s=block_s, keep_posture=keep_posture)
+    if engine is None:
+        engine = Engine(model, block_s=block_s, keep_posture=keep_posture)
     if threads == 1:
         with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
             while not engine.done:

@@ -7,6 +7,7 @@ import contextlib
 import contextvars
 import errno
 import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -497,6 +498,12 @@ def resumable_partial(out: Path, stamp: str, same) -> Path:
     except OSError as exc:
         raise InputError(f"output folder {shown}: cannot create ({exc.strerror})") from None
     return partial
+
+
+def sha256(path) -> str:
+    """The SHA-256 of a file, in hex (run.json records it for every input file)."""
+    with open(path, "rb") as f:  # in pieces: not the whole file in memory at once
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def write_json(path: Path, obj) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.model import SIGNAL_KEYS, signal_row
+from .io import sha256
 from .npzstream import NpzStream
 
 #: dtype of every signal in signals.npz but t_s
@@ -64,3 +65,17 @@ class NpzSink:
 
     def abort(self) -> None:
         self.npz.abort()
+
+
+def write_stored(folder: Path, stored: dict, texts: dict) -> dict:
+    """The source's files into the run folder ``folder``: each of ``stored`` (name -> {array
+    name: array}) by ``np.savez``, each of ``texts`` (name -> text) in UTF-8.  Returns {name:
+    SHA-256} of the .npz files, read back in pieces (the archive made in memory first would hold
+    a long EMG's control-rate tables twice: 240 MB for 3000 s)."""
+    digests = {}
+    for name, arrays in stored.items():
+        np.savez(folder / name, **arrays)
+        digests[name] = sha256(folder / name)
+    for name, text in texts.items():
+        (folder / name).write_text(text, encoding="utf-8")
+    return digests

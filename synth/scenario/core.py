@@ -20,9 +20,7 @@ folder (activations.npz, or the recording in emg.npz), so ``synth run --replay``
 
 from __future__ import annotations
 
-import dataclasses
 
-import copy
 import json
 import math
 from functools import cached_property
@@ -36,6 +34,8 @@ import posture
 
 from . import config as cfgmod
 from . import sources
+from .config import plain_copy
+from .sources import refuse_emg_table
 from ..exceptions import InputError
 
 #: factors with a fixed name, and the prefixes of the named ones (``gain.TA``, ``glottis.rest_length_m``)
@@ -44,24 +44,6 @@ FACTOR_PREFIXES = ("shift_s.", "gain.", "hold.", "glottis.", "tract.", "posture.
 #: the largest run.json a replay reads (bytes; a run's is kilobytes, a long EMG run's with a lung
 #: channel megabytes)
 MAX_RUN_JSON_BYTES = 64_000_000
-
-
-_SCALARS = frozenset((str, int, float, bool, type(None)))
-
-
-def _plain_copy(x):
-    """A deep copy of a configuration table (dicts, lists and scalars; anything else through
-    copy.deepcopy), the same values, 2-3 times faster than copy.deepcopy (200 000 breakpoints:
-    0.3 s against 0.7-0.9 s on the 2-core machine; a scenario copies its configuration several
-    times)."""
-    cls = x.__class__
-    if cls is dict:
-        return {k: v if v.__class__ in _SCALARS else _plain_copy(v) for k, v in x.items()}
-    if cls is list:
-        return [v if v.__class__ in _SCALARS else _plain_copy(v) for v in x]
-    if cls in _SCALARS:
-        return x
-    return copy.deepcopy(x)
 
 
 def check_factor(name: str, origin: str = "") -> None:
@@ -94,7 +76,7 @@ def apply_factors(raw: dict, factors: dict, *, emg: bool, origin: str = "") -> d
     N-th [[constriction]] table (from 1), ``articulation.shift_s`` shifts the whole score (vowel
     breakpoints and constrictions) against the larynx, and ``articulation.X`` sets another
     [articulation] key."""
-    raw = _plain_copy(raw)
+    raw = plain_copy(raw)
     emg_sec = raw.setdefault("emg", {}) if emg else None
     where = f"{origin}: " if origin else ""
     seen = {}
@@ -175,34 +157,6 @@ def tilt_pressure(p, slope_Pa_per_s: float, duration_s=None, origin: str = ""):
     return [[0.0, p - slope_Pa_per_s * half], [float(duration_s), p + slope_Pa_per_s * half]]
 
 
-def refuse_emg_table(raw: dict, origin: str = "") -> None:
-    """An InputError if a run without EMG carries an [emg] table or a [lungs] channel (either
-    would be ignored)."""
-    if "emg" in raw:
-        raise InputError(f"{origin or 'configuration'}: [emg] is for an EMG file, and this run has none (give the "
-                         f"file: synth run EMG_FILE --config ..., Scenario.from_files(emg=..., config=...))")  # fmt: skip
-    if isinstance(raw.get("lungs"), dict) and "channel" in raw["lungs"]:
-        raise InputError(f"{origin or 'configuration'}: lungs.channel names a channel of an EMG file, and this run "
-                         f"has none (give the file, or the pressure as lungs.pressure_Pa)")  # fmt: skip
-
-
-def _read_only_activation(act):
-    if act is None:
-        return None
-    t, v = np.array(act.t_s), np.array(act.values)
-    t.setflags(write=False)
-    v.setflags(write=False)
-    return posture.Activation(t, v)
-
-
-def _read_only_recording(rec):
-    if rec is None:
-        return None
-    d = np.array(rec.data)
-    d.setflags(write=False)
-    return corpora.EmgRecording(d, rec.channels, rec.sr_Hz, rec.t0_s, path=rec.path, units=rec.units)
-
-
 def emg_peaks(act) -> dict:
     """Peak times (s, from the first EMG sample) of PCA and of the adductors (TA, LCA) in a
     corpora.EmgActivation, the anchors of the sweep's onset and offset measures; recorded muscles
@@ -225,24 +179,31 @@ class Scenario:
 
     Make one with a constructor (:meth:`bundled`, :meth:`from_files`, :meth:`from_config`,
     :meth:`from_activations`, :meth:`from_emg`, :meth:`replay`), or from a source:
-    ``Scenario(source, raw, origin)``.  ``kind`` says which source it has: ``"config"``
+    ``Scenario(source, raw, origin)``, or from what a source resolved to:
+    :meth:`of`.  ``kind`` says which source it has: ``"config"``
     ([activation] constants or breakpoints), ``"activations"`` (arrays), ``"emg"`` (an EMG file,
     or a recording in memory)."""
 
-    def __init__(self, source: sources.Source, raw: dict, origin: str = "", *, where: str | None = None):
-        """``where``: the origin the configuration is resolved under (default ``origin``)."""
-        r = source.resolve(_plain_copy(raw), origin if where is None else where)
+    def __init__(self, source: sources.Source, raw: dict, origin: str = "", *, where: str | None = None,
+                 resolved: sources.Resolved | None = None):  # fmt: skip
+        """``where``: the origin the configuration is resolved under (default ``origin``);
+        ``resolved``: what ``source`` already resolved ``raw`` to (:meth:`of`)."""
+        r = resolved or source.resolve(plain_copy(raw), origin if where is None else where)
         self.source = source
-        self._config = _plain_copy(r.config)
-        self._raw = _plain_copy(r.raw)
-        self.activation = _read_only_activation(r.activation)  # None: from the configuration's [activation]
-        self.emg_recording = _read_only_recording(r.recording)
-        # (the read-only copies above are the Scenario's: the resolved table and recording are let go, so that a
-        # long EMG's control-rate table, 120 MB for 3000 s, is not held twice while the run is made)
-        self._resolved = dataclasses.replace(r, activation=None, recording=None)
+        self._config = plain_copy(r.config)
+        self._raw = plain_copy(r.raw)
+        self.activation = r.activation  # None: from the configuration's [activation]; read-only arrays
+        self.emg_recording = r.recording
+        self._resolved = r
         self.emg_activation = r.emg
         self.origin = origin
         self._frozen = True
+
+    @classmethod
+    def of(cls, source: sources.Source, resolved: sources.Resolved, origin: str = "") -> Scenario:
+        """The scenario of what ``source`` resolved to (synth.scenario.sources.open_run): the
+        source is not called again."""
+        return cls(source, resolved.raw, origin, resolved=resolved)
 
     @property
     def kind(self) -> str:
@@ -267,11 +228,8 @@ class Scenario:
     def bundled(cls, *, config=None, channels=None, emg_kind=None, emg_rate=None) -> Scenario:
         """The bundled |hi-hi-hi-hi-hi| (a reconstruction of TH2007 Fig. 6's EMG) with its own
         configuration, or ``config`` (a TOML path or a table) instead."""
-        if config is None:
-            raw, origin = cfgmod.read_toml(corpora.HIHIHI_CONFIG), str(corpora.HIHIHI_CONFIG)
-        else:
-            raw, origin = cls._raw_config(config)
-        return cls(sources.EmgSource(channels=channels, emg_kind=emg_kind, emg_rate=emg_rate), raw, origin)
+        return cls.of(*sources.open_run(config=config, bundled=True, channels=channels, emg_kind=emg_kind,
+                                        emg_rate=emg_rate))  # fmt: skip
 
     @classmethod
     def from_files(cls, emg=None, config=None, *, channels=None, emg_kind=None, emg_rate=None,
@@ -288,19 +246,14 @@ class Scenario:
                                  "Scenario.bundled() is the bundled case")  # fmt: skip
             if channels is not None or emg_kind is not None or emg_rate is not None:
                 raise InputError("Scenario.from_files: channels, emg_kind and emg_rate need an EMG file")
-            return cls.from_config(config)
-        src = sources.EmgSource(emg, channels=channels, emg_kind=emg_kind, emg_rate=emg_rate,
-                                max_duration_s=max_duration_s, max_values=max_values)  # fmt: skip
-        return cls(src, *cls._raw_config(config))
+        return cls.of(*sources.open_run(emg, config, channels=channels, emg_kind=emg_kind, emg_rate=emg_rate,
+                                        max_duration_s=max_duration_s, max_values=max_values))  # fmt: skip
 
     @classmethod
     def from_config(cls, config) -> Scenario:
         """From a configuration (a TOML path or a table; see synth.scenario.config), activations
         from its [activation] constants or breakpoints."""
-        raw, origin = cls._raw_config(config)
-        sc = cls(sources.ConfigSource(), raw, origin)
-        refuse_emg_table(raw, origin)
-        return sc
+        return cls.of(*sources.open_run(config=config))
 
     @classmethod
     def from_activations(cls, t_s, levels: dict, *, config=None) -> Scenario:
@@ -308,7 +261,7 @@ class Scenario:
         muscle an array on those times or a constant, 0..1 (muscles not given are 0).  The run
         lasts the table's span unless the configuration gives ``duration_s``; its folder stores
         the table (activations.npz)."""
-        raw, origin = cls._raw_config(config)
+        raw, origin = sources.config_table(config)
         for k in ("activation", "emg"):
             if k in raw:
                 raise InputError(f"{origin or 'configuration'}: [{k}] cannot be given with activation arrays")
@@ -324,7 +277,7 @@ class Scenario:
         if not isinstance(recording, corpora.EmgRecording):
             raise InputError(f"Scenario.from_emg: expected a corpora.EmgRecording, got {type(recording).__name__}")
         src = sources.EmgSource(recording=recording, channels=channels, emg_kind=emg_kind)
-        return cls(src, *cls._raw_config(config))
+        return cls(src, *sources.config_table(config))
 
     @classmethod
     def replay(cls, run) -> Scenario:
@@ -357,29 +310,18 @@ class Scenario:
         source, raw = sources.source_of_run(prov, path, origin)
         return cls(source, raw, origin, where=str(path) if source.kind == "emg" else None)
 
-    @staticmethod
-    def _raw_config(config) -> tuple:
-        if config is None:
-            return {}, ""
-        if isinstance(config, dict):
-            cfgmod.check_depth(config, "config")
-            return _plain_copy(config), ""
-        if isinstance(config, (str, Path)):
-            return cfgmod.read_toml(config), cfgmod.shown(config)
-        raise InputError(f"config: expected a TOML path or a table, got {type(config).__name__}")
-
     # --- what it holds -----------------------------------------------------------------------
     @property
     def config(self) -> dict:
         """The resolved configuration (a copy: every default filled in, as run.json records it)."""
-        return _plain_copy(self._config)
+        return plain_copy(self._config)
 
     @cached_property
     def model(self):
         """The model (parameter objects, tubes, activation table), built once."""
         from ..engine import pipeline
 
-        return pipeline.build_model(_plain_copy(self._config), self.activation)
+        return pipeline.build_model(plain_copy(self._config), self.activation)
 
     @property
     def emg_peaks_s(self) -> dict:
@@ -409,7 +351,7 @@ class Scenario:
         from .phones import score_from_textgrid
 
         score = score_from_textgrid(textgrid, tier=tier, table=table, duration_s=self._config["duration_s"])
-        raw = _plain_copy(self._raw)
+        raw = plain_copy(self._raw)
         raw["vowel"] = score["vowel"]
         raw["constriction"] = score["constriction"]
         return self._variant(raw, {})
@@ -444,8 +386,7 @@ class Scenario:
         False``: no figure.png.  Returns {"model", "timing", "full_scale_Pa", "config"}."""
         from .writing import write_run
 
-        r = self._resolved
-        res = write_run(out, r.record, force=force, progress=progress, model=self.model, threads=threads,
-                        figure=figure, extra_files=r.files, extra_provenance=r.provenance)  # fmt: skip
+        res = write_run(out, self._resolved.record, force=force, progress=progress, model=self.model,
+                        threads=threads, figure=figure, source=self._resolved)  # fmt: skip
         res["config"] = self.config
         return res

@@ -22,8 +22,7 @@ import os
 import stat
 import struct
 import zipfile
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Protocol
 
@@ -35,6 +34,7 @@ import posture
 
 from . import config as cfgmod
 from ..exceptions import InputError, translated
+from ..results.io import sha256
 
 #: file of a run made from activation arrays (t_s and activation_<MUSCLE>), in its run folder
 ACTIVATIONS_FILE = "activations.npz"
@@ -55,16 +55,20 @@ MAX_NPZ_MEMBERS = 1000
 
 @dataclass(frozen=True)
 class Resolved:
-    """What a source gives the scenario: everything a run needs from its inputs."""
+    """What a source gives the scenario: everything a run needs from its inputs, as values (the
+    run folder's sink writes the files; the source is not called again)."""
 
     config: dict  # the resolved configuration
     raw: dict  # the configuration table a variant starts from
-    activation: posture.Activation | None  # None: the configuration's [activation]
+    activation: posture.Activation | None  # None: the configuration's [activation]; read-only arrays
     record: dict  # run.json's "config"
-    files: Callable[[Path], None] | None = None  # writes the source's files into the run folder
-    provenance: Callable[[Path], dict] | None = None  # run.json's keys of the source, after ``files``
+    provenance: dict = field(default_factory=dict)  # run.json's keys of the source
+    stored: dict = field(default_factory=dict)  # the run folder's .npz files: name -> {array name: array}
+    texts: dict = field(default_factory=dict)  # the run folder's text files: name -> text
+    #: provenance key -> the stored file whose SHA-256, once written, is that table's "sha256"
+    digests: dict = field(default_factory=dict)
     emg: corpora.EmgActivation | None = None
-    recording: corpora.EmgRecording | None = None
+    recording: corpora.EmgRecording | None = None  # read-only arrays
 
 
 class Source(Protocol):
@@ -80,17 +84,74 @@ class Source(Protocol):
     def from_run(cls, prov: dict, path: Path, origin: str) -> tuple[Source, dict]: ...
 
 
-def _write_npz(path: Path, **arrays) -> str:
-    """``np.savez`` into ``path``; returns the file's SHA-256, read back in pieces (the archive
-    made in memory first would hold a long EMG's control-rate tables twice: 240 MB for 3000 s)."""
-    np.savez(path, **arrays)
-    return sha256(path)
+def read_only_activation(act):
+    """A copy of ``act`` whose arrays are read-only (a scenario's, which its variants share)."""
+    if act is None:
+        return None
+    t, v = np.array(act.t_s), np.array(act.values)
+    t.setflags(write=False)
+    v.setflags(write=False)
+    return posture.Activation(t, v)
 
 
-def sha256(path) -> str:
-    """The SHA-256 of a file, in hex (run.json records it for every input file)."""
-    with open(path, "rb") as f:  # in pieces: not the whole file in memory at once
-        return hashlib.file_digest(f, "sha256").hexdigest()
+def read_only_recording(rec):
+    """``rec`` if its samples are read-only, else a copy whose samples are."""
+    if rec is None or not rec.data.flags.writeable:
+        return rec
+    d = np.array(rec.data)
+    d.setflags(write=False)
+    return dataclasses.replace(rec, data=d)
+
+
+def config_table(config) -> tuple[dict, str]:
+    """(the configuration table, its origin) of ``config``: None (an empty table), a table (a
+    copy), or a TOML path."""
+    if config is None:
+        return {}, ""
+    if isinstance(config, dict):
+        cfgmod.check_depth(config, "config")
+        return cfgmod.plain_copy(config), ""
+    if isinstance(config, (str, Path)):
+        return cfgmod.read_toml(config), cfgmod.shown(config)
+    raise InputError(f"config: expected a TOML path or a table, got {type(config).__name__}")
+
+
+def refuse_emg_table(raw: dict, origin: str = "") -> None:
+    """An InputError if a run without EMG carries an [emg] table or a [lungs] channel (either
+    would be ignored)."""
+    if "emg" in raw:
+        raise InputError(f"{origin or 'configuration'}: [emg] is for an EMG file, and this run has none (give the "
+                         f"file: synth run EMG_FILE --config ..., Scenario.from_files(emg=..., config=...))")  # fmt: skip
+    if isinstance(raw.get("lungs"), dict) and "channel" in raw["lungs"]:
+        raise InputError(f"{origin or 'configuration'}: lungs.channel names a channel of an EMG file, and this run "
+                         f"has none (give the file, or the pressure as lungs.pressure_Pa)")  # fmt: skip
+
+
+def open_run(emg=None, config=None, *, bundled: bool = False, channels=None, emg_kind=None, emg_rate=None,
+             max_duration_s=None, max_values=None) -> tuple[Source, Resolved, str]:
+    """(the source, what it resolves to, the configuration's origin) of a run: the bundled EMG
+    (``bundled``: its own configuration unless ``config``), an EMG file ``emg`` with an optional
+    configuration ``config`` (a TOML path or a table), or a configuration alone (activations
+    from its [activation]).  ``channels``, ``emg_kind`` and ``emg_rate`` are those of ``synth
+    run``; ``max_duration_s`` and ``max_values`` limit the EMG read (EmgSource).  The
+    constructors of synth.scenario.core.Scenario and ``synth run`` open their inputs here."""
+    opts = {"channels": channels, "emg_kind": emg_kind, "emg_rate": emg_rate}
+    if bundled:
+        raw, origin = (cfgmod.read_toml(corpora.HIHIHI_CONFIG), str(corpora.HIHIHI_CONFIG)) if config is None \
+            else config_table(config)  # fmt: skip
+        src = EmgSource(**opts)
+    elif emg is None:
+        if any(v is not None for v in opts.values()):
+            raise InputError("channels, emg_kind and emg_rate (--channels, --emg-kind, --emg-rate) need an EMG file")
+        raw, origin = config_table(config)
+        src = ConfigSource()
+        r = src.resolve(cfgmod.plain_copy(raw), origin)
+        refuse_emg_table(raw, origin)
+        return src, r, origin
+    else:
+        src = EmgSource(emg, max_duration_s=max_duration_s, max_values=max_values, **opts)
+        raw, origin = config_table(config)
+    return src, src.resolve(cfgmod.plain_copy(raw), origin), origin
 
 
 def _source_key(kind: str) -> dict:
@@ -104,7 +165,7 @@ class ConfigSource:
 
     def resolve(self, raw: dict, origin: str) -> Resolved:
         cfg = cfgmod.resolve(raw, origin)
-        return Resolved(cfg, raw, None, cfg, provenance=lambda tmp: _source_key(self.kind))
+        return Resolved(cfg, raw, None, cfg, _source_key(self.kind))
 
     def with_settings(self, raw: dict, factors: dict) -> ConfigSource:
         return self
@@ -125,19 +186,12 @@ class ArraySource:
 
     def resolve(self, raw: dict, origin: str) -> Resolved:
         cfg = cfgmod.resolve(raw, origin)
-        act = self.activation
-        digest = []
-
-        def files(tmp: Path):
-            cols = {f"activation_{m}": act.values[:, i] for i, m in enumerate(posture.MUSCLES)}
-            digest.append(_write_npz(tmp / ACTIVATIONS_FILE, t_s=act.t_s, **cols))
-
-        def provenance(tmp: Path):
-            sha = digest[0]  # of the file written
-            return {"activation_input": {"file": ACTIVATIONS_FILE, "sha256": sha}, **_source_key(self.kind)}
-
+        act = read_only_activation(self.activation)
+        cols = {f"activation_{m}": act.values[:, i] for i, m in enumerate(posture.MUSCLES)}
+        prov = {"activation_input": {"file": ACTIVATIONS_FILE, "sha256": None}, **_source_key(self.kind)}
         record = dict(cfg, activation=ACTIVATIONS_FILE)  # run.json: the table beside it, not [activation]
-        return Resolved(cfg, raw, act, record, files, provenance)
+        return Resolved(cfg, raw, act, record, prov, {ACTIVATIONS_FILE: {"t_s": act.t_s, **cols}},
+                        digests={"activation_input": ACTIVATIONS_FILE})  # fmt: skip
 
     def with_settings(self, raw: dict, factors: dict) -> ArraySource:
         held = {n.split(".", 1)[1].upper(): v for n, v in factors.items() if n.startswith("hold.")}
@@ -211,9 +265,11 @@ class EmgSource:
                 data = self._bytes(processing.sample_rate_Hz)[0]
                 rec = corpora.formats.read_bytes(self.path, data, sample_rate_Hz=processing.sample_rate_Hz,
                                                  max_duration_s=self.max_duration_s, **limit)  # fmt: skip
-                self.recording = rec
+                rec.data.setflags(write=False)  # the source's own: read-only in place, not copied
             else:
                 corpora.emg.check_duration(rec.path, rec.n, rec.sr_Hz, self.max_duration_s)
+            # one recording, read-only, held by the source and the scenario alike (a caller's is copied)
+            rec = self.recording = read_only_recording(rec)
             lung_channel = raw.get("lungs", {}).get("channel") if isinstance(raw.get("lungs"), dict) else None
             act = corpora.activations(rec, processing, lung_channel=lung_channel)
         given = raw
@@ -254,34 +310,26 @@ class EmgSource:
             lung_table = np.asarray(pressure, dtype=np.float64)
             record["lungs"] = dict(cfg["lungs"], pressure_Pa=f"from the EMG channel {cfg['lungs']['channel']!r} "
                                                              f"({STORED_RECORDING}: lung_t_s, lung_Pa)")  # fmt: skip
-        digest = []
-
-        def files(tmp: Path):
-            arrays = {"t_s": t_rel}
-            for m, e in act.envelope.items():
-                arrays[f"envelope_{m}"] = e
-            for m, a in act.activation.items():
-                arrays[f"activation_{m}"] = a
-            if lung_table is not None:  # the lung pressure's breakpoints, which run.json names
-                arrays.update(lung_t_s=lung_table[:, 0], lung_Pa=lung_table[:, 1])
-            if stored:  # the recording itself, for --replay
-                arrays.update(recording=rec.data, recording_channels=np.array(rec.channels), recording_sr_Hz=rec.sr_Hz,
-                              recording_t0_s=rec.t0_s, recording_path=np.array(rec.path))  # fmt: skip
-            digest.append(_write_npz(tmp / STORED_RECORDING, **arrays))
-            (tmp / "emg_log.txt").write_text("\n".join(act.log) + "\n", encoding="utf-8")
-
-        def provenance(tmp: Path):
-            sha = digest[0] if stored else self.sha  # a stored recording: its emg.npz
-            prov = {"emg_input": {"file": cfg["emg"]["file"], "sha256": sha, "channels": list(rec.channels),
-                                  "sample_rate_Hz": rec.sr_Hz, "t0_s": rec.t0_s, "kinds": act.kind, "held": act.held,
-                                  "log": act.log}}  # fmt: skip
-            if cfg["emg"].get("mvc_file"):  # the MVC trial the run was normalised by, and the MVC it gave
-                prov["emg_input"]["mvc_file"] = {"file": cfg["emg"]["mvc_file"], "sha256": sha256(cfg["emg"]["mvc_file"]),
-                                                 "mvc": dict(getattr(act, "mvc", {}))}  # fmt: skip
-            return {**prov, **_source_key(self.kind)}
-
+        arrays = {"t_s": t_rel}
+        for m, e in act.envelope.items():
+            arrays[f"envelope_{m}"] = e
+        for m, a in act.activation.items():
+            arrays[f"activation_{m}"] = a
+        if lung_table is not None:  # the lung pressure's breakpoints, which run.json names
+            arrays.update(lung_t_s=lung_table[:, 0], lung_Pa=lung_table[:, 1])
+        if stored:  # the recording itself, for --replay
+            arrays.update(recording=rec.data, recording_channels=np.array(rec.channels), recording_sr_Hz=rec.sr_Hz,
+                          recording_t0_s=rec.t0_s, recording_path=np.array(rec.path))  # fmt: skip
+        prov = {"emg_input": {"file": cfg["emg"]["file"], "sha256": None if stored else self.sha,
+                              "channels": list(rec.channels), "sample_rate_Hz": rec.sr_Hz, "t0_s": rec.t0_s,
+                              "kinds": act.kind, "held": act.held, "log": act.log}}  # fmt: skip
+        if cfg["emg"].get("mvc_file"):  # the MVC trial the run was normalised by, and the MVC it gave
+            prov["emg_input"]["mvc_file"] = {"file": cfg["emg"]["mvc_file"], "sha256": sha256(cfg["emg"]["mvc_file"]),
+                                             "mvc": dict(getattr(act, "mvc", {}))}  # fmt: skip
         table = posture.Activation.from_arrays(t_rel, **act.activation)  # (the figure reads emg.npz: synth.products.figure)
-        return Resolved(cfg, raw, table, record, files, provenance, act, rec)
+        return Resolved(cfg, raw, read_only_activation(table), record, {**prov, **_source_key(self.kind)},
+                        {STORED_RECORDING: arrays}, {"emg_log.txt": "\n".join(act.log) + "\n"},
+                        {"emg_input": STORED_RECORDING} if stored else {}, act, rec)  # fmt: skip
 
     def with_settings(self, raw: dict, factors: dict) -> EmgSource:
         """The same recording (parsed once), its [emg] settings from ``raw``: nothing is read."""
