@@ -97,6 +97,18 @@ def batch(cases: dict, *, timeout: float = 120) -> dict:
     return lines
 
 
+def toml_runs(tmp_path: Path, cases: dict, prefix: str = "") -> dict:
+    """{name: the argv of ``synth run`` on a configuration file of ``cases[name]``'s text}, the
+    file named after the case (spaces as underscores), or ``prefix`` and its index where a prefix
+    is given (names that are no file names)."""
+    argv = {}
+    for k, (key, text) in enumerate(cases.items()):
+        p = tmp_path / (f"{prefix}{k}.toml" if prefix else f"{key.replace(' ', '_')}.toml")
+        p.write_text(text)
+        argv[key] = ["run", p, "-o", tmp_path / "out", "--no-progress"]
+    return argv
+
+
 def run_json(folder: Path, config: dict, **extra) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "run.json").write_text(json.dumps({"config": config, "seed": 1, **extra}), encoding="utf-8")
@@ -362,11 +374,7 @@ def test_integers_of_hundreds_of_digits_are_one_line_naming_the_key(tmp_path):
         "activation.CT": f"[activation]\nCT = {big}\n",
         "int-str limit": f"seed = {'9' * 5000}\n",
     }
-    argv = {}
-    for key, text in cases.items():
-        p = tmp_path / f"{key.replace(' ', '_')}.toml"
-        p.write_text(text)
-        argv[key] = ["run", p, "-o", tmp_path / "out", "--no-progress"]
+    argv = toml_runs(tmp_path, cases)
     folder = tmp_path / "replayed"
     (folder).mkdir()
     (folder / "run.json").write_text('{"config": {"duration_s": 0.05, "seed": ' + big + "}}")
@@ -387,11 +395,7 @@ def test_nesting_thousands_deep_is_one_line(tmp_path):
         "inline tables 3000": "a = " + "{b = " * 3000 + "1" + "}" * 3000 + "\n",
         "dotted headers 3000": "[" + ".".join(["a"] * 3000) + "]\nx = 1\n",
     }
-    argv = {}
-    for key, text in cases.items():
-        p = tmp_path / f"{key.replace(' ', '_')}.toml"
-        p.write_text(text)
-        argv[key] = ["run", p, "-o", tmp_path / "out", "--no-progress"]
+    argv = toml_runs(tmp_path, cases)
     exp = tmp_path / "experiment.toml"
     exp.write_text("[base]\n" + "x = " + "[" * 3000 + "]" * 3000 + "\n")
     argv["experiment"] = ["sweep", exp, "-o", tmp_path / "sweep"]
@@ -476,11 +480,7 @@ def test_keys_that_collide_with_internal_names_are_refused(tmp_path):
         "posture.parameter_set": "[posture]\nparameter_set = \"__class__\"\n",
         "tract.subglottal": "[tract]\nsubglottal = \"__class__\"\n",
     }
-    argv = {}
-    for k, (key, text) in enumerate(cases.items()):
-        p = tmp_path / f"c{k}.toml"
-        p.write_text(text)
-        argv[key] = ["run", p, "-o", tmp_path / "out", "--no-progress"]
+    argv = toml_runs(tmp_path, cases, prefix="c")
     for key, line in batch(argv).items():
         word = key.split(" = ")[-1].split(".")[-1]
         assert word in line, line
@@ -501,11 +501,7 @@ def test_unicode_tricks_in_names_and_keys_stay_one_line(tmp_path):
         "newline key": '"dur\\nation_s" = 1\n',
         "rtl key": '[activation]\n"\\u202eCT" = 1\n',
     }
-    argv = {}
-    for k, (key, text) in enumerate(cases.items()):
-        p = tmp_path / f"u{k}.toml"
-        p.write_text(text)
-        argv[key] = ["run", p, "-o", tmp_path / "out", "--no-progress"]
+    argv = toml_runs(tmp_path, cases, prefix="u")
     forged = tmp_path / "x\nsynth: error: forged.toml"
     forged.write_text("duration_s = [1\n")
     argv["newline file"] = ["run", str(forged), "-o", tmp_path / "out", "--no-progress"]
