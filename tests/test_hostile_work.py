@@ -394,18 +394,25 @@ BAD_FILES = {
 }  # fmt: skip
 
 
-def test_every_bad_experiment_file_gives_one_line_naming_the_file_and_key(tmp_path):
-    paths = {name: write(tmp_path / f"{name}.toml", text) for name, (text, _) in BAD_FILES.items()}
+def all_refused(tmp_path: Path, files: dict, prefix: str = "") -> None:
+    """Each of ``files`` ({name: (text, key)}) as the experiment file ``prefix + name``.toml:
+    ``synth sweep`` refuses it in one line naming the file and the key, and makes no output
+    folder; every failure is reported, not the first only."""
+    paths = {name: write(tmp_path / f"{prefix}{name}.toml", text) for name, (text, _) in files.items()}
     results = in_parallel([lambda p=p, n=n: hostile.synth("sweep", p, "-o", tmp_path / f"out_{n}", "--no-progress",
                                                           timeout=REFUSAL_S) for n, p in paths.items()])  # fmt: skip
     failures = []
-    for (name, (_, key)), res in zip(BAD_FILES.items(), results):
+    for (name, (_, key)), res in zip(files.items(), results):
         try:
-            refused(res, f"{name}.toml", key)
+            refused(res, f"{prefix}{name}.toml", key)
             assert not (tmp_path / f"out_{name}").exists()
         except AssertionError as exc:
             failures.append(f"{name}: {str(exc)[:300]}")
     assert not failures, "\n".join(failures)
+
+
+def test_every_bad_experiment_file_gives_one_line_naming_the_file_and_key(tmp_path):
+    all_refused(tmp_path, BAD_FILES)
 
 
 # --- attacks of our own --------------------------------------------------------------------------------
@@ -421,16 +428,7 @@ ALIASES = {
 
 
 def test_factor_names_that_alias_or_hide_characters_are_refused(tmp_path):
-    paths = {k: write(tmp_path / f"alias_{k}.toml", SMALL_BASE + "[factors]\n" + text) for k, (text, _) in ALIASES.items()}
-    results = in_parallel([lambda p=p, k=k: hostile.synth("sweep", p, "-o", tmp_path / f"out_{k}", "--no-progress",
-                                                          timeout=REFUSAL_S) for k, p in paths.items()])  # fmt: skip
-    failures = []
-    for (k, (_, key)), res in zip(ALIASES.items(), results):
-        try:
-            refused(res, f"alias_{k}.toml", key)
-        except AssertionError as exc:
-            failures.append(f"{k}: {str(exc)[:300]}")
-    assert not failures, "\n".join(failures)
+    all_refused(tmp_path, {k: (SMALL_BASE + "[factors]\n" + text, key) for k, (text, key) in ALIASES.items()}, "alias_")
 
 
 # class: non-finite factor values (NaN and infinite levels, a {min, max} whose span overflows)
