@@ -639,16 +639,21 @@ def test_pca_at_one_stops_the_voicing(page):
     assert max(b["block_contact_max_mm2"] for b in page.evaluate("studio.blocks.slice(-10)")) > 0.0
 
 
+def _download_and_run(page, button, path) -> dict:
+    """Click ``button`` and save the TOML it downloads as ``path``; ``synth run`` must accept it
+    (its run folder: ``out`` beside it).  The TOML read back."""
+    with page.expect_download() as dl:
+        page.click(button)
+    dl.value.save_as(path)
+    assert cli.main(["run", str(path), "-o", str(path.parent / "out"), "--no-progress"]) == 0
+    return tomllib.loads(path.read_text())
+
+
 def test_save_gives_a_toml_that_synth_run_accepts(page, tmp_path):
     _set(page, "TA", 0.3)
     _wait_blocks(page, 0.1)
-    with page.expect_download() as dl:
-        page.click("#save")
-    path = tmp_path / "studio.toml"
-    dl.value.save_as(path)
-    cfg = tomllib.loads(path.read_text())
+    cfg = _download_and_run(page, "#save", tmp_path / "studio.toml")
     assert cfg["activation"]["TA"] == 0.3 and cfg["activation"]["CT"] == 0.1
-    assert cli.main(["run", str(path), "-o", str(tmp_path / "out"), "--no-progress"]) == 0
 
 
 def test_record_gives_breakpoints_that_synth_run_replays(page, tmp_path):
@@ -656,15 +661,10 @@ def test_record_gives_breakpoints_that_synth_run_replays(page, tmp_path):
     _wait_blocks(page, 0.2)
     _set(page, "LCA", 0.7)
     _wait_blocks(page, 0.3)
-    with page.expect_download() as dl:
-        page.click("#record")
-    path = tmp_path / "recording.toml"
-    dl.value.save_as(path)
-    cfg = tomllib.loads(path.read_text())
+    cfg = _download_and_run(page, "#record", tmp_path / "recording.toml")
     lca = cfg["activation"]["LCA"]
     start = live.MODAL["LCA"]  # the studio starts in the modal posture (synth.scenario.config.MODAL_ACTIVATION)
     assert isinstance(lca, list) and lca[0][1] == start and lca[-1][1] == 0.7 and 0.15 < lca[-1][0] < cfg["duration_s"]
-    assert cli.main(["run", str(path), "-o", str(tmp_path / "out"), "--no-progress"]) == 0
     with np.load(tmp_path / "out" / "signals.npz") as z:
         t, a = z["t_s"], z["activation_LCA"]
     assert a[t < lca[-1][0] - 0.01].max() == pytest.approx(start) and a[-1] == pytest.approx(0.7)
