@@ -15,6 +15,21 @@ def rng():
     return np.random.default_rng(440)
 
 
+@pytest.fixture
+def same_episodes():
+    """A check that a contact outline (to, co) of a contact-area signal (t, c) keeps the signal's
+    contact episodes, their peaks and its voiced stretches (synth.measures.analysis)."""
+    from synth.measures import analysis
+
+    def check(to, co, t, c):
+        for got, want in zip(analysis.contact_episodes(to, co, with_peaks=True),
+                             analysis.contact_episodes(t, c, with_peaks=True)):  # fmt: skip
+            np.testing.assert_array_equal(got, want)
+        assert analysis.voiced_stretches(to, co) == analysis.voiced_stretches(t, c)
+
+    return check
+
+
 @pytest.fixture(scope="session")
 def dask_scheduler():
     """The address of one local Dask cluster of two worker processes, shared by the tests that

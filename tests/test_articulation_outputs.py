@@ -105,7 +105,7 @@ def test_signals_have_the_narrowest_area_and_the_oral_pressure(runs):
     assert p_oral[closed & (t > RELEASE_S - 0.05)].mean() > max(300.0, 2 * p_oral[open_].mean())
 
 
-def test_contact_outline_gives_the_full_signals_episodes_across_chunks(runs):
+def test_contact_outline_gives_the_full_signals_episodes_across_chunks(runs, same_episodes):
     """The contact outline (synth.results.taps.ContactOutlineTap, cut chunk by chunk: chunks far
     shorter than a cycle's runs of samples, so that runs span chunks) has the full signal's contact
     episodes and peaks."""
@@ -120,10 +120,7 @@ def test_contact_outline_gives_the_full_signals_episodes_across_chunks(runs):
         tap.write(0, t, rows, c[None, :].astype(np.float32))
         to, co = tap.result()
         assert to.size < t.size / 10
-        for got, want in zip(analysis.contact_episodes(to, co, with_peaks=True),
-                             analysis.contact_episodes(t, c, with_peaks=True)):  # fmt: skip
-            np.testing.assert_array_equal(got, want)
-        assert analysis.voiced_stretches(to, co) == analysis.voiced_stretches(t, c)
+        same_episodes(to, co, t, c)
 
 
 def test_figure_shows_the_tract_over_time(runs):

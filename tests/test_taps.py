@@ -8,7 +8,6 @@ import pytest
 
 from synth.engine import pipeline
 from synth.engine.model import build_model, signal_keys
-from synth.measures import analysis
 from synth.results.npzread import read_chunks
 from synth.results.sink import NpzSink
 from synth.results.taps import ContactOutlineTap, EnvelopeTap, Fanout, PeakTap
@@ -71,7 +70,7 @@ def test_the_peak_is_that_of_the_float64_pressure(run_in_blocks):
     assert peak.result() == float(np.max(np.abs(arrays["p_out_Pa"])))
 
 
-def test_the_contact_outline_is_that_of_the_whole_signal_and_keeps_its_episodes(run_in_blocks):
+def test_the_contact_outline_is_that_of_the_whole_signal_and_keeps_its_episodes(run_in_blocks, same_episodes):
     """Runs of samples that span blocks and chunks come out as those of the whole signal cut
     chunk by chunk, and the contact episodes, their peaks and the voiced stretches of the
     outline are the full signal's."""
@@ -86,10 +85,7 @@ def test_the_contact_outline_is_that_of_the_whole_signal_and_keeps_its_episodes(
         np.testing.assert_array_equal(co, ref[1], err_msg=str(step))
         if step >= 1000:
             assert to.size < t.size / 10
-        for got, want in zip(analysis.contact_episodes(to, co, with_peaks=True),
-                             analysis.contact_episodes(t, c, with_peaks=True)):  # fmt: skip
-            np.testing.assert_array_equal(got, want)
-        assert analysis.voiced_stretches(to, co) == analysis.voiced_stretches(t, c)
+        same_episodes(to, co, t, c)
 
 
 def test_a_signal_reads_back_chunk_by_chunk_as_written(run_in_blocks):
