@@ -302,17 +302,7 @@ def scored(files):
     return out
 
 
-@pytest.fixture(scope="module")
-def tuning_scores():
-    return scored(TUNING_FILES)
-
-
-@pytest.fixture(scope="module")
-def test_scores():
-    return scored(TEST_FILES)
-
-
-def test_labelled_stops_on_the_test_set(test_scores):
+def test_labelled_stops_on_the_test_set():
     """Issue 36's acceptance, on the test set (arctic_a0009, mary, damon_set_test; 10 stops with a
     VOT): at least 70 % within 15 ms of the label and the voiced/voiceless split right for at
     least 85 %, every stop reported.
@@ -324,13 +314,13 @@ def test_labelled_stops_on_the_test_set(test_scores):
     "Gregson", released into its /s/ with voicing dying out in the closure, is given a lead
     (-43 ms): the detector cannot tell a fricative from a vowel after the release.
     """
-    s = test_scores
+    s = scored(TEST_FILES)
     assert s["n"] == 10
     assert s["within"] >= MIN_WITHIN_SHARE * s["n"], s
     assert s["split"] >= MIN_SPLIT_SHARE * s["n"], s
 
 
-def test_labelled_stops_on_the_tuning_set(tuning_scores):
+def test_labelled_stops_on_the_tuning_set():
     """The same figures on the tuning set (9 stops with a VOT): measured 9 of 9 within 15 ms, the
     split right for 8 of 9 (kristoff.wav's stop before "is", +31.5 ms, found at +24.5 ms), none
     missed.  No released stop without a VOT is given one (the final stops of kristoff.wav and
@@ -338,7 +328,7 @@ def test_labelled_stops_on_the_tuning_set(tuning_scores):
     in its closure, 0.382 s); the /d/ of /ndr/ in hundred.wav, whose closure is a nasal murmur,
     is found with its voicing running through it.  Every found release of a stop with a VOT is
     within 5 ms of its label."""
-    s = tuning_scores
+    s = scored(TUNING_FILES)
     assert s["n"] == 9
     assert s["within"] >= MIN_WITHIN_SHARE * s["n"], s
     assert s["split"] >= MIN_SPLIT_SHARE * s["n"], s
