@@ -216,13 +216,17 @@ def test_it_runs_against_a_separately_started_scheduler_and_two_workers(tmp_path
             p.wait(timeout=30)
 
 
+#: the [base] of the bad experiment files: the bundled EMG recording
+BUNDLED = "[base]\nemg = 'bundled'\n"
+
+
 @pytest.mark.parametrize("text, message", [
-    ("[base]\nemg = 'bundled'\n[factors]\nfoo = [1]\n", "factors.foo: unknown factor"),
-    ("[base]\nemg = 'bundled'\n[factors]\n'gain.XX' = [1]\n", "unknown muscle 'XX'"),
-    ("[base]\nemg = 'bundled'\n[factors]\n'gain.TA' = 3\n", "factors.gain.TA = 3: give a list"),
+    (BUNDLED + "[factors]\nfoo = [1]\n", "factors.foo: unknown factor"),
+    (BUNDLED + "[factors]\n'gain.XX' = [1]\n", "unknown muscle 'XX'"),
+    (BUNDLED + "[factors]\n'gain.TA' = 3\n", "factors.gain.TA = 3: give a list"),
     ("[factors]\n'gain.TA' = [1]\n", "[base] needs emg"),
-    ("[base]\nemg = 'bundled'\n[design]\ntype = 'random'\n[factors]\n'gain.TA' = [1]\n", "design.n"),
-    ("[base]\nemg = 'bundled'\n[factors]\n'lungs.pressure_Pa' = [-5]\n", "lungs.pressure_Pa = -5"),
+    (BUNDLED + "[design]\ntype = 'random'\n[factors]\n'gain.TA' = [1]\n", "design.n"),
+    (BUNDLED + "[factors]\n'lungs.pressure_Pa' = [-5]\n", "lungs.pressure_Pa = -5"),
 ])  # fmt: skip
 def test_bad_experiment_files_name_the_key(tmp_path, text, message):
     p = tmp_path / "bad.toml"
