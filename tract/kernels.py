@@ -320,10 +320,11 @@ def set_section_area_passive(w, area, k, a_new):
 
 
 @njit(cache=True)
-def scatter_even_attenuated(w, jc, n):
-    """The even inner junctions as lossless Kelly-Lochbaum junctions of attenuated waves (the
-    attenuation model and the lossless checks: called, not inlined, to keep the audio loop's
-    compilation short)."""
+def scatter_even_attenuated(buf, n):
+    """The even inner junctions of the tube in buffer buf as lossless Kelly-Lochbaum junctions of
+    attenuated waves (the attenuation model and the lossless checks: called, not inlined, to keep
+    the audio loop's compilation short)."""
+    w, jc, _ws, _src = buffer_views(buf)
     for i in range(1, (n + 1) // 2):
         f = jc[J_ALL, i] * w[W_OO, i - 1]
         b = jc[J_ALR, i] * w[W_IE, i]
@@ -333,8 +334,10 @@ def scatter_even_attenuated(w, jc, n):
 
 
 @njit(cache=True)
-def scatter_odd_attenuated(w, jc, n):
-    """The odd inner junctions as lossless Kelly-Lochbaum junctions of attenuated waves."""
+def scatter_odd_attenuated(buf, n):
+    """The odd inner junctions of the tube in buffer buf as lossless Kelly-Lochbaum junctions of
+    attenuated waves."""
+    w, jc, _ws, _src = buffer_views(buf)
     for i in range(n // 2):
         f = jc[N_JC + J_ALL, i] * w[W_OE, i]
         b = jc[N_JC + J_ALR, i] * w[W_IO, i]
@@ -427,8 +430,7 @@ def scatter_even(b, n, mode, tc):
     elif mode == LOSS_PLAIN:
         scatter_even_plain(b, n)
     else:
-        w, jc, _ws, _src = buffer_views(b)
-        scatter_even_attenuated(w, jc, n)
+        scatter_even_attenuated(b, n)
 
 
 @njit(cache=True, inline="always")
@@ -438,8 +440,7 @@ def scatter_odd(b, n, mode):
     if mode == LOSS_WALLS or mode == LOSS_PLAIN:
         scatter_odd_plain(b, n)
     else:
-        w, jc, _ws, _src = buffer_views(b)
-        scatter_odd_attenuated(w, jc, n)
+        scatter_odd_attenuated(b, n)
 
 
 @njit(cache=True, inline="always")
