@@ -118,6 +118,17 @@ def _level(levels: dict, m: str) -> float:
     return float(levels.get(m, 0.0))
 
 
+class _Column:
+    """A named view of a :class:`PostureTrack`: column ``col`` of its ``array`` ("state" or
+    "derived"), one value a step."""
+
+    def __init__(self, array: str, col: int):
+        self.array, self.col = array, col
+
+    def __get__(self, track, owner=None):
+        return self if track is None else getattr(track, self.array)[:, self.col]
+
+
 @dataclass(frozen=True)
 class PostureTrack:
     """Result of a posture run, sampled every ``1 / rate_Hz`` seconds from ``t_s[0]``.
@@ -133,54 +144,22 @@ class PostureTrack:
     activation: np.ndarray
     params: PostureParams
 
-    # -- named views ---------------------------------------------------------------------------
-    @property
-    def xi02_m(self):
-        return self.derived[:, K.D_XI02]
-
-    @property
-    def psi02_m(self):
-        return self.derived[:, K.D_PSI02]
-
-    @property
-    def strain(self):
-        return self.derived[:, K.D_EPS]
-
-    @property
-    def strain_adductory(self):
-        return self.derived[:, K.D_EPS_A]
-
-    @property
-    def strain_rotational(self):
-        return self.derived[:, K.D_EPS_R]
-
-    @property
-    def strain_translational(self):
-        return self.derived[:, K.D_EPS_T]
-
-    @property
-    def xi_a_m(self):
-        return self.state[:, K.I_XA]
-
-    @property
-    def psi_a_m(self):
-        return self.state[:, K.I_YA]
-
-    @property
-    def theta_a_rad(self):
-        return self.state[:, K.I_TH]
+    # -- named views: columns of state and derived --------------------------------------------
+    xi02_m = _Column("derived", K.D_XI02)
+    psi02_m = _Column("derived", K.D_PSI02)
+    strain = _Column("derived", K.D_EPS)
+    strain_adductory = _Column("derived", K.D_EPS_A)
+    strain_rotational = _Column("derived", K.D_EPS_R)
+    strain_translational = _Column("derived", K.D_EPS_T)
+    xi_a_m = _Column("state", K.I_XA)
+    psi_a_m = _Column("state", K.I_YA)
+    theta_a_rad = _Column("state", K.I_TH)
+    posterior_gap_m = _Column("derived", K.D_POST_GAP)
+    posterior_area_m2 = _Column("derived", K.D_PGO_AREA)
 
     @property
     def glottal_angle_deg(self):
         return np.degrees(self.derived[:, K.D_ANGLE])
-
-    @property
-    def posterior_gap_m(self):
-        return self.derived[:, K.D_POST_GAP]
-
-    @property
-    def posterior_area_m2(self):
-        return self.derived[:, K.D_PGO_AREA]
 
     def force_N(self, tissue: str):
         return self.state[:, K.I_F + TISSUES.index(tissue)]
