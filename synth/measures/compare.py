@@ -42,7 +42,8 @@ import numpy as np
 from numba import njit
 from scipy import signal as sps
 
-from ..exceptions import InputError
+from ..exceptions import InputError, shown
+from . import phonetable, vot
 from .praat import PITCH_CEILING_HZ, PITCH_FLOOR_HZ, TIME_STEP_S, voiced_runs
 
 MERGE_GAP_S = 0.03
@@ -282,8 +283,6 @@ def analyse(x, sr_Hz, name="", *, time_step_s=TIME_STEP_S, pitch_floor_Hz=PITCH_
     ``x`` starts on its file's axis (a span's start); every time of the Side is on that axis."""
     import parselmouth
 
-    from .vot import MIN_SAMPLE_RATE_HZ, acoustic_vot
-
     snd = parselmouth.Sound(np.asarray(x, dtype=np.float64), sampling_frequency=float(sr_Hz))
     pitch = snd.to_pitch_ac(time_step=time_step_s, pitch_floor=pitch_floor_Hz, pitch_ceiling=pitch_ceiling_Hz)
     t = np.asarray(pitch.xs())
@@ -297,8 +296,8 @@ def analyse(x, sr_Hz, name="", *, time_step_s=TIME_STEP_S, pitch_floor_Hz=PITCH_
     nper = int(min(2048, 2 ** math.floor(math.log2(max(64, len(x) // 4)))))
     f, pxx = sps.welch(x, fs=sr_Hz, nperseg=nper)
     ltas = 10 * np.log10(pxx + 1e-30)
-    vots = (acoustic_vot(x, sr_Hz, time_step_s=time_step_s, pitch_floor_Hz=pitch_floor_Hz,
-                         pitch_ceiling_Hz=pitch_ceiling_Hz) if sr_Hz >= MIN_SAMPLE_RATE_HZ else [])
+    pitch_range = {"pitch_floor_Hz": pitch_floor_Hz, "pitch_ceiling_Hz": pitch_ceiling_Hz}
+    vots = vot.acoustic_vot(x, sr_Hz, time_step_s=time_step_s, **pitch_range) if sr_Hz >= vot.MIN_SAMPLE_RATE_HZ else []
     t0 = float(t0_s)
     if t0:
         t, ti = t + t0, ti + t0
@@ -331,29 +330,28 @@ def envelope_lag(sim: np.ndarray, sr_sim: float, rec: np.ndarray, sr_rec: float)
     return ((k - (a.size - 1)) + frac) / ENVELOPE_RATE_HZ
 
 
-def _resampled_length(n: int, s: float, sr: float) -> int:
-    """The length :func:`common_rate` gives ``n`` samples at rate ``s`` brought to ``sr``."""
-    if s == sr:
-        return n
+def _ratio(s: float, sr: float) -> tuple[int, int]:
+    """(up, down) of the polyphase resampling from rate ``s`` to ``sr``."""
     from fractions import Fraction
 
     q = Fraction(sr / s).limit_denominator(1000)
-    return -(-n * q.numerator // q.denominator)
+    return q.numerator, q.denominator
+
+
+def _resampled_length(n: int, s: float, sr: float) -> int:
+    """The length :func:`common_rate` gives ``n`` samples at rate ``s`` brought to ``sr``."""
+    up, down = _ratio(s, sr)
+    return -(-n * up // down)
 
 
 def common_rate(sim: Side, rec: Side):
     """Both signals at the lower of the two rates."""
     sr = min(sim.sr_Hz, rec.sr_Hz)
 
-    def to(x, s):
-        if s == sr:
-            return x
-        from fractions import Fraction
+    def to(side):
+        return side.x if side.sr_Hz == sr else sps.resample_poly(side.x, *_ratio(side.sr_Hz, sr))
 
-        q = Fraction(sr / s).limit_denominator(1000)
-        return sps.resample_poly(x, q.numerator, q.denominator)
-
-    return to(sim.x, sim.sr_Hz), to(rec.x, rec.sr_Hz), sr
+    return to(sim), to(rec), sr
 
 
 #: the frame hop of the warping's band energies (s)
@@ -619,13 +617,12 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
         praat = rec.voiced_intervals_s
         rec.voiced_intervals_s = [(a, b) for a, b in lab.voiced_s]
         if lab.stops_s:
-            from .vot import labelled_vots
-
             kw = {k: analysis_options[k] for k in ("time_step_s", "pitch_floor_Hz", "pitch_ceiling_Hz")
                   if k in analysis_options}  # fmt: skip
-            found = labelled_vots(rec.x, rec.sr_Hz, [(a - t0, b - t0) for a, b in lab.stops_s], **kw) \
-                if rec.sr_Hz >= _vot_min_rate() else []
-            stops = [_shifted(v, t0) for v in found] if found else [_no_burst(a, b) for a, b in lab.stops_s]
+            found = []
+            if rec.sr_Hz >= vot.MIN_SAMPLE_RATE_HZ:  # else no burst band fits: every stop NO_BURST
+                found = vot.labelled_vots(rec.x, rec.sr_Hz, [(a - t0, b - t0) for a, b in lab.stops_s], **kw)
+            stops = [_shifted(v, t0) for v in found] or [vot.StopVot(a, b, vot.NO_BURST) for a, b in lab.stops_s]
             rec.vot_intervals_s = [(v.release_s, v.voicing_onset_s) for v in stops if v.status == "found"]
     res = compare_sides(sim, rec, warp=warp)
     if lab is not None:
@@ -643,12 +640,6 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
     return res
 
 
-def _vot_min_rate() -> float:
-    from .vot import MIN_SAMPLE_RATE_HZ
-
-    return MIN_SAMPLE_RATE_HZ
-
-
 def _shifted(v, t0: float):
     """A labelled_vots StopVot moved by ``t0`` (s) onto the file's axis."""
     import dataclasses
@@ -659,21 +650,13 @@ def _shifted(v, t0: float):
                                voicing_onset_s=sh(v.voicing_onset_s))  # fmt: skip
 
 
-def _no_burst(a, b):
-    """A labelled stop of a recording below vot.MIN_SAMPLE_RATE_HZ, where no burst band fits."""
-    from .vot import NO_BURST, StopVot
-
-    return StopVot(a, b, NO_BURST)
-
-
 def summarise_stops(stops) -> dict:
     """compare.json's "labelled_stops": how many, how many found, and every stop with its
     status (found, no burst found, no voicing found), release, voicing onset and VOT."""
-    from .vot import FOUND, NO_BURST, NO_VOICING
-
-    return {"total": len(stops), "found": sum(v.status == FOUND for v in stops),
-            "no_burst_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == NO_BURST],
-            "no_voicing_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == NO_VOICING],
+    return {"total": len(stops), "found": sum(v.status == vot.FOUND for v in stops),
+            "no_burst_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == vot.NO_BURST],
+            "no_voicing_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops
+                                 if v.status == vot.NO_VOICING],
             "stops": [v.as_dict() for v in stops]}  # fmt: skip
 
 
@@ -714,15 +697,13 @@ PHONE_TIERS = ("phones", "phone", "phons", "phon", "segments", "segment")
 WORD_TIERS = ("words", "word")
 #: sonorant consonants (voiced throughout, so part of the labels' voiced stretches with the vowels):
 #: ARPAbet (any case), IPA and SAMPA
-SONORANTS = frozenset([
-    "M", "N", "NG", "L", "R", "W", "Y", "EL", "EM", "EN", "ENG", "NX", "DX", "m", "n", "ŋ", "ɲ", "ɳ", "ɴ", "ɱ", "l",
-    "ɫ", "ɭ", "ʎ", "ʟ", "ɹ", "ɻ", "r", "ɾ", "ɽ", "ʀ", "w", "j", "ʋ", "ɰ", "ɥ", "J", "4", "r\\", "l`", "n`", "J\\"
-])
+SONORANTS = frozenset(
+    "M N NG L R W Y EL EM EN ENG NX DX m n ŋ ɲ ɳ ɴ ɱ l ɫ ɭ ʎ ʟ ɹ ɻ r ɾ ɽ ʀ w j ʋ ɰ ɥ J 4 r\\ l` n` J\\".split()
+)
 #: vowels of SAMPA (X-SAMPA) that the phone table (synth.scenario.phones) does not know
-SAMPA_VOWELS = frozenset([
-    "@", "V", "A", "{", "E", "I", "U", "O", "Q", "3", "6", "a", "e", "i", "o", "u", "y", "2", "9", "&", "eI", "aI",
-    "OI", "@U", "aU", "oU", "I@", "e@", "U@", "i:", "u:", "A:", "O:", "3:", "Y", "}", "1", "7", "8", "M"
-])
+SAMPA_VOWELS = frozenset(
+    "@ V A { E I U O Q 3 6 a e i o u y 2 9 & eI aI OI @U aU oU I@ e@ U@ i: u: A: O: 3: Y } 1 7 8 M".split()
+)
 #: IPA vowel letters: a label made of these (and diacritics) is a vowel; in ASCII, of at most two
 IPA_VOWELS = frozenset("aeiouyɑæɐɒəɛɜɞɤɨɪɵøœɶʉʊʌʏɚɝɘɯ")
 #: IPA diacritics (aspirated, ejective, palatalised, labialised, velarised, pharyngealised, dental, apical,
@@ -731,7 +712,7 @@ IPA_VOWELS = frozenset("aeiouyɑæɐɒəɛɜɞɤɨɪɵøœɶʉʊʌʏɚɝɘɯ")
 IPA_MARKS = dict.fromkeys(map(ord, "\u02b0\u02bc\u02b2\u02b7\u02e0\u02e4\u032a\u033a\u033b\u0325\u032c\u0303\u031a"
                                     "\u0329\u032f\u02c8\u02cc\u02d0\u02d1\u0361\u035c"))
 #: stop letters: one of these, or (ARPAbet, upper case) a cluster of them such as PT, is a stop
-STOP_LETTERS = frozenset(["p", "b", "t", "d", "k", "g", "q", "ɢ", "c", "ɟ", "ɡ", "P", "B", "T", "D", "K", "G"])
+STOP_LETTERS = frozenset("p b t d k g q ɢ c ɟ ɡ P B T D K G".split())
 #: a phone of the HTS full-context format (CMU ARCTIC's .lab files): "x^sil-hh+iy=t@1_2/A:..."
 _HTS = re.compile(r"^[^\^]*\^[^-]*-([^+]+)\+")
 
@@ -765,8 +746,6 @@ def phone_class(label: str) -> str:
     """"vowel", "sonorant", "stop", "silence" or "other" for a phone label: ARPAbet (stress
     digits stripped, any case), IPA (diacritics, stress and length marks stripped) or SAMPA; the
     vowels and stops of synth.scenario.phones's table first."""
-    from . import phonetable
-
     raw = label.strip()
     if raw.lower() in phonetable.SILENCE or raw in ("#", "<p:>", "_", "sil", "SIL", "pau", "sp", "spn"):
         return "silence"
@@ -799,8 +778,6 @@ def _labels_from(path, tier_name: str, intervals, kind: str | None) -> Labels:
     """Labels from (start, end, text) intervals: silences dropped, the kind decided (phones when
     at least half the other labels are phones the classes know), the voiced stretches and the
     stops."""
-    from . import phonetable
-
     ivs = sorted((float(a), float(b), str(t)) for a, b, t in intervals if b > a and str(t).strip() and
                  str(t).strip().lower() not in phonetable.SILENCE and phone_class(str(t)) != "silence")  # fmt: skip
     classes = [phone_class(t) for _, _, t in ivs]
@@ -822,8 +799,6 @@ def read_labels(path, tier: str | None = None) -> Labels:
     line naming the file."""
     import corpora
 
-    from ..exceptions import shown
-
     p = Path(path)
     name = shown(p)
     if p.suffix.lower() == ".lab":
@@ -838,26 +813,20 @@ def read_labels(path, tier: str | None = None) -> Labels:
         raise InputError(str(exc)) from None
     tiers = [t for t in grid.tiers if isinstance(t, corpora.IntervalTier)]
     listed = ", ".join(repr(t.name) for t in grid.tiers) or "none"
-    if tier is not None:
-        found = [t for t in grid.tiers if t.name == tier] or [t for t in grid.tiers if t.name.lower() == tier.lower()]
-        if not found:
-            raise InputError(f"{name}: no tier named {tier!r}; its tiers: {listed}")
-        if not isinstance(found[0], corpora.IntervalTier):
-            raise InputError(f"{name}: tier {tier!r} is a point tier; labels need an interval tier")
-        chosen, kind = found[0], ("phones" if found[0].name.lower() in PHONE_TIERS else
-                                  "words" if found[0].name.lower() in WORD_TIERS else None)  # fmt: skip
-    else:
-        chosen = kind = None
-        for names, k in ((PHONE_TIERS, "phones"), (WORD_TIERS, "words")):
-            named = [t for t in tiers if t.name.lower() in names]
-            if named:
-                chosen, kind = named[0], k
-                break
+    if tier is not None:  # the tier of that name, else of that name in another case
+        chosen = min((t for t in grid.tiers if t.name.lower() == tier.lower()), key=lambda t: t.name != tier,
+                     default=None)  # fmt: skip
         if chosen is None:
-            if len(tiers) != 1:
-                raise InputError(f"{name}: {len(tiers)} interval tiers and none named phones or words (its tiers: "
-                                 f"{listed}); choose one with --recorded-tier")  # fmt: skip
-            chosen = tiers[0]
+            raise InputError(f"{name}: no tier named {tier!r}; its tiers: {listed}")
+        if not isinstance(chosen, corpora.IntervalTier):
+            raise InputError(f"{name}: tier {tier!r} is a point tier; labels need an interval tier")
+    else:  # the first tier named for phones, else for words, else the only interval tier
+        named = [t for names in (PHONE_TIERS, WORD_TIERS) for t in tiers if t.name.lower() in names]
+        if not named and len(tiers) != 1:
+            raise InputError(f"{name}: {len(tiers)} interval tiers and none named phones or words (its tiers: "
+                             f"{listed}); choose one with --recorded-tier")  # fmt: skip
+        chosen = (named or tiers)[0]
+    kind = "phones" if chosen.name.lower() in PHONE_TIERS else "words" if chosen.name.lower() in WORD_TIERS else None
     if len(chosen.intervals) > MAX_LABELS:
         raise InputError(f"{name}: tier {chosen.name!r} has {len(chosen.intervals)} intervals, over the limit of "
                          f"{MAX_LABELS} (MAX_LABELS)")  # fmt: skip
@@ -872,11 +841,7 @@ def read_lab(path) -> list:
     full-context label ("x^sil-hh+iy=t@1_2/A:...") stands for its phone ("hh").  Read through
     corpora.files (a regular file of at most MAX_LABEL_BYTES); errors are one line naming the
     file and the line."""
-    import math
-
     import corpora.files
-
-    from ..exceptions import shown
 
     name = shown(path)
     try:
@@ -935,8 +900,6 @@ BATCH_COLUMNS = ("stem", "simulated", "recorded", "labels", "status", "lag_s", "
 
 def _listing(folder: Path, what: str) -> list:
     import os
-
-    from ..exceptions import shown
 
     if not folder.is_dir():
         raise InputError(f"{shown(folder)}: --batch takes folders: the {what} is not a folder")
