@@ -350,6 +350,15 @@ def labelled_release(x, sr_Hz, start_s: float, end_s: float, *, _tracks=None) ->
     return float(t[j]), min(closure_start, float(t[c]))
 
 
+def _alike(a, b) -> bool:
+    """Whether the cycle ``b`` follows the cycle ``a`` as the next of a voice: their normalised
+    cross-correlation PERIODICITY_THRESHOLD or more, ``a`` no weaker than MIN_CYCLE_AMPLITUDE of ``b``."""
+    ea, eb = float(np.dot(a, a)), float(np.dot(b, b))
+    if ea <= 0 or eb <= 0 or ea < MIN_CYCLE_AMPLITUDE**2 * eb:
+        return False
+    return np.dot(a, b) >= PERIODICITY_THRESHOLD * np.sqrt(ea * eb)
+
+
 class _Voicing:
     """Praat's voiced runs of one signal at both thresholds, its pitch, and the periodicity
     band, for the voicing onsets of its stops."""
@@ -399,13 +408,7 @@ class _Voicing:
         y = self.low
         for lag in range(n_lo, n_hi + 1, max(1, (n_hi - n_lo) // 8)):
             cycles = [y[i + m * lag:i + (m + 1) * lag] for m in range(PERIODICITY_CYCLES)]
-            ok = True
-            for a, b in itertools.pairwise(cycles):
-                ea, eb = float(np.dot(a, a)), float(np.dot(b, b))
-                if ea <= 0 or eb <= 0 or ea < MIN_CYCLE_AMPLITUDE ** 2 * eb or np.dot(a, b) < PERIODICITY_THRESHOLD * np.sqrt(ea * eb):
-                    ok = False
-                    break
-            if ok:
+            if all(_alike(a, b) for a, b in itertools.pairwise(cycles)):
                 return True
         return False
 
@@ -439,23 +442,13 @@ class _Voicing:
             t -= STEP_S
         return t
 
-
-def voiced_runs(x, sr_Hz, *, voicing_threshold=VOICING_THRESHOLD, time_step_s=TIME_STEP_S,
-                pitch_floor_Hz=PITCH_FLOOR_HZ, pitch_ceiling_Hz=PITCH_CEILING_HZ) -> list[tuple[float, float]]:
-    """(start_s, end_s) of the runs of voiced Praat pitch frames (autocorrelation method, at
-    ``voicing_threshold``), gaps up to VOICING_MERGE_GAP_S closed, runs under MIN_VOICING_S
-    dropped."""
-    import parselmouth
-
-    x, sr = _checked(x, sr_Hz)
-    if x.size / sr < 3.0 / pitch_floor_Hz:  # shorter than Praat's analysis window
-        return []
-    snd = parselmouth.Sound(x, sampling_frequency=sr)
-    pitch = snd.to_pitch_ac(time_step=time_step_s, pitch_floor=pitch_floor_Hz, pitch_ceiling=pitch_ceiling_Hz,
-                            voicing_threshold=voicing_threshold)
-    t = np.asarray(pitch.xs())
-    voiced = np.nan_to_num(pitch.selected_array["frequency"]) > 0
-    return praat.voiced_runs(t, voiced, VOICING_MERGE_GAP_S, MIN_VOICING_S, time_step_s)
+    def onset(self, tracks: _Tracks, release_s: float, closure_start_s: float, **options) -> float | None:
+        """:func:`voicing_onset` of the release at ``release_s`` with these runs and cycles (``options``:
+        its voicing_band_dB and labelled), the closure from ``closure_start_s`` or from where the burst
+        band fell before it in ``tracks`` (:meth:`_Tracks.high_closure_start`), whichever is earlier."""
+        closure_s = min(closure_start_s, tracks.high_closure_start(release_s))
+        min_lead_s = MIN_LEAD_PERIODS / self.pitch_floor_Hz
+        return voicing_onset(release_s, closure_s, self.closure_runs, self.runs, min_lead_s, voicing=self, **options)
 
 
 def voicing_onset(release_s: float, closure_start_s: float, closure_runs, runs, min_lead_s: float,
@@ -518,15 +511,13 @@ def acoustic_vot(x, sr_Hz, *, time_step_s=TIME_STEP_S, pitch_floor_Hz=PITCH_FLOO
     if not rel:
         return []
     vo = _Voicing(x, sr, time_step_s, pitch_floor_Hz, pitch_ceiling_Hz)
-    min_lead_s = MIN_LEAD_PERIODS / pitch_floor_Hz
     voicing_band = referenced(level_dB(x, sr, CLOSURE_WINDOW_S, tr.t, band="voicing"))
     out, aspirated_until = [], -np.inf
     for release, closure_start in rel:
         if release < aspirated_until:
             continue  # in the aspiration of the stop before: no closure came between
         k = tr.frame(closure_end_s(release))
-        onset = voicing_onset(release, min(closure_start, tr.high_closure_start(release)), vo.closure_runs,
-                              vo.runs, min_lead_s, float(voicing_band[k]), voicing=vo)
+        onset = vo.onset(tr, release, closure_start, voicing_band_dB=float(voicing_band[k]))
         if onset is not None:
             out.append((release, float(onset)))
             aspirated_until = max(aspirated_until, onset)
@@ -580,7 +571,6 @@ def labelled_vots(x, sr_Hz, intervals, *, time_step_s=TIME_STEP_S, pitch_floor_H
         return []
     tr = _Tracks(x, sr)
     vo = _Voicing(x, sr, time_step_s, pitch_floor_Hz, pitch_ceiling_Hz)
-    min_lead_s = MIN_LEAD_PERIODS / pitch_floor_Hz
     later = _releases(tr)
     out = []
     for a, b in spans:
@@ -589,8 +579,7 @@ def labelled_vots(x, sr_Hz, intervals, *, time_step_s=TIME_STEP_S, pitch_floor_H
             out.append(StopVot(a, b, NO_BURST))
             continue
         release, closure_start = found
-        onset = voicing_onset(release, min(closure_start, tr.high_closure_start(release)), vo.closure_runs,
-                              vo.runs, min_lead_s, labelled=True, voicing=vo)
+        onset = vo.onset(tr, release, closure_start, labelled=True)
         if onset is not None and any(release + MIN_CLOSURE_S <= r < onset for r, _ in later):
             onset = None  # the tract closed again and released before the voicing: not this stop's
         out.append(StopVot(a, b, FOUND, release, float(onset)) if onset is not None
