@@ -104,7 +104,8 @@ def plot_compare(sim, rec, res) -> Figure:
             axp.axhspan(a, b, color="tab:blue", alpha=0.10, lw=0)
         axp.plot(path[:, 1], path[:, 0], color="k", lw=1.0, label="DTW path")
         r0, r1 = float(np.min(path[:, 1])), float(np.max(path[:, 1]))
-        axp.plot([r0, r1], [r0 - lag, r1 - lag], color="tab:red", lw=0.8, ls="--", label=f"the lag's alignment ({lag * 1e3:.0f} ms)")
+        lagged = f"the lag's alignment ({lag * 1e3:.0f} ms)"
+        axp.plot([r0, r1], [r0 - lag, r1 - lag], color="tab:red", lw=0.8, ls="--", label=lagged)
         axp.set_xlim(r0, r1)
         axp.set_ylim(float(np.min(path[:, 0])), float(np.max(path[:, 0])))
         axp.set_xlabel("recorded time (s)")
@@ -114,10 +115,9 @@ def plot_compare(sim, rec, res) -> Figure:
                       f"(ratio {ratio})", fontsize=8, color="tab:red" if res.get("warnings") else "k")  # fmt: skip
         axp.legend(fontsize=7, loc="upper left")
         axr = fig.add_subplot(gs[5, 1])
-        ps_, pr_ = path[:, 0], path[:, 1]
         grid = np.arange(r0, r1, 0.01)
         if grid.size > 25:
-            sim_at = np.interp(grid, pr_, ps_)
+            sim_at = np.interp(grid, path[:, 1], path[:, 0])
             k = 20  # the rate over 200 ms
             rate = (sim_at[k:] - sim_at[:-k]) / (grid[k:] - grid[:-k])
             axr.plot(0.5 * (grid[k:] + grid[:-k]), rate, color="k", lw=0.9)

@@ -24,18 +24,6 @@ MIN_CONTACT_M2 = 1e-6
 MIN_CYCLES = 3
 
 
-@dataclass(frozen=True)
-class VoicedStretch:
-    onset_s: float
-    offset_s: float
-    n_cycles: int
-    f0_Hz: float  # mean F0 from the contact-cycle period
-
-    @property
-    def duration_s(self) -> float:
-        return self.offset_s - self.onset_s
-
-
 def contact_episodes(t_s: np.ndarray, contact_m2: np.ndarray, *, with_peaks: bool = False):
     """(start times, end times[, peak contact]) of the runs where the folds touch; an episode
     still running at the end of the signal is left out (it has not parted)."""
@@ -66,6 +54,21 @@ def contact_cycles(t_s, contact_m2, *, max_contact_s: float = MAX_CONTACT_S, min
     starts, ends, peaks = contact_episodes(t_s, contact_m2, with_peaks=True)
     keep = (ends - starts < max_contact_s) & (peaks >= min_contact_m2)
     return starts[keep], ends[keep]
+
+
+@dataclass(frozen=True)
+class VoicedStretch:
+    """One voiced stretch (see the module docstring): its onset and offset (s), how many contact
+    cycles it holds, and its mean F0 (Hz) from their period."""
+
+    onset_s: float
+    offset_s: float
+    n_cycles: int
+    f0_Hz: float
+
+    @property
+    def duration_s(self) -> float:
+        return self.offset_s - self.onset_s
 
 
 def voiced_stretches(t_s, contact_m2, *, max_gap_s: float = MAX_GAP_S, min_cycles: int = MIN_CYCLES,
@@ -171,9 +174,7 @@ def acoustic_onset_s(t_s, p_out_Pa, *, window_s: float = 0.01, range_dB: float =
     In an /h/-initial run (the bundled |hi-hi-hi|) it is where the aspiration starts: 20-30 ms
     into the run, where the flow through the abducted glottis, rising with the lung pressure
     from t = 0, becomes turbulent; the sweep's onset_1_from_acoustic_s is then the /h/'s duration before
-    the voice.  (Until issue 36 it was the first 10 ms frame of the whole band within 30 dB of the
-    loudest: the flow's low-frequency onset pulse on /i/, 0-10 ms, and the voice onset on the other
-    vowels, whose /h/ is more than 30 dB down.)"""
+    the voice."""
     from scipy import signal as sps
 
     t_s = np.asarray(t_s)
@@ -321,12 +322,9 @@ def run_measures(signals: dict, *, pca_peaks_s=(), adductor_peaks_s=(), max_syll
     period, f0_Hz, and from p_out over the second half of the longest voiced stretch, f0_pout_Hz:
     :func:`f0_from_pressure`), SPL at the microphone over voiced stretches, maximum glottal angle
     and area, the contact area measured as an EGG is (:func:`egg_measures`, each the median over the
-    voiced cycles, columns EGG_COLUMNS: contact_quotient_25pct, contact_quotient_35pct and
-    contact_quotient_3of7, the fraction of the cycle above that criterion level of its min-to-max
-    range; contact_index_25pct, Orlikoff's (C - D) / (C + D); contact_max_step_1pct, the largest
-    change within 1 % of the period; contact_levels_1pct, the distinct 1 % levels; and
-    contact_pressure_max_Pa, the peak contact pressure at mid-length), peak flow, maximum flow
-    declination rate (max of -dU/dt), and whether phonation happened at all.  Per stop k of the
+    voiced cycles, in the columns EGG_COLUMNS), the peak contact pressure at mid-length
+    (contact_pressure_max_Pa), peak flow, maximum flow declination rate (max of -dU/dt), and
+    whether phonation happened at all.  Per stop k of the
     score (``stops``: ((closing_s, release_s), ...)): vot_k_s and closure_voicing_k_s
     (:func:`stop_measures`).
     """

@@ -33,6 +33,7 @@ described there).
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass, field
@@ -44,7 +45,7 @@ from scipy import signal as sps
 
 from ..exceptions import InputError, shown
 from . import phonetable, vot
-from .praat import PITCH_CEILING_HZ, PITCH_FLOOR_HZ, TIME_STEP_S, voiced_runs
+from .praat import PITCH_CEILING_HZ, PITCH_FLOOR_HZ, TIME_STEP_S, merged_runs, voiced_runs
 
 MERGE_GAP_S = 0.03
 MIN_VOICED_S = 0.03
@@ -218,6 +219,14 @@ def _span_frames(name, span, frames: int, sr: float) -> tuple[int, int]:
     return i0, i1 - i0
 
 
+def _cut(name, x, sr: float, span) -> tuple[np.ndarray, float, str, float]:
+    """(samples, rate, name, start s) of the ``span`` (start, end; None: the whole) of ``x``."""
+    if span is None:
+        return x, sr, str(name), 0.0
+    i0, n = _span_frames(name, span, len(x), sr)
+    return np.asarray(x)[i0:i0 + n], sr, str(name), i0 / sr
+
+
 def read_audio(path, span_s=None) -> tuple[np.ndarray, float, str]:
     """(mono samples, rate, name) from a WAV/FLAC/... file or a ``synth run`` output folder; a
     side outside the rates, channels and lengths of :func:`_check_size` is refused from its
@@ -235,11 +244,7 @@ def read_span(path, span_s=None) -> tuple[np.ndarray, float, str, float]:
     p = Path(path)
     if p.is_dir():
         if (p / "signals.npz").exists():
-            x, sr = _read_run_signals(p)
-            if span is None:
-                return x, sr, str(p), 0.0
-            i0, n = _span_frames(p, span, x.size, sr)
-            return x[i0:i0 + n], sr, str(p), i0 / sr
+            return _cut(p, *_read_run_signals(p), span)
         if (p / "audio.wav").exists():
             p = p / "audio.wav"
         else:
@@ -435,17 +440,11 @@ def _dtw_banded(A, B, radius, steps):
             for k in range(d):
                 t = A[i - 1, k] - B[j - 1, k]
                 s += t * t
-            diag = prev[j - 1]
-            up = prev[j]
-            left = cur[j - 1]
-            best = diag
-            step = 0
-            if up < best:
-                best = up
-                step = 1
-            if left < best:
-                best = left
-                step = 2
+            best, step = prev[j - 1], 0  # diagonal, up, left: the first of the least
+            if prev[j] < best:
+                best, step = prev[j], 1
+            if cur[j - 1] < best:
+                best, step = cur[j - 1], 2
             cur[j] = math.sqrt(s) + best
             steps[i - 1, j - lo] = step
         prev, cur = cur, prev
@@ -597,13 +596,7 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
     compare.json's "labelled_stops" with its status (found, no burst found, no voicing found)."""
 
     def read(s, label, span=None):
-        if isinstance(s, tuple):
-            x, sr = s[0], float(s[1])
-            if span is None:
-                return x, sr, label, 0.0
-            i0, n = _span_frames(label, check_span(span), len(x), sr)
-            return np.asarray(x)[i0:i0 + n], sr, label, i0 / sr
-        return read_span(s, span)
+        return _cut(label, s[0], float(s[1]), check_span(span)) if isinstance(s, tuple) else read_span(s, span)
 
     lab = labels if isinstance(labels, Labels) or labels is None else read_labels(labels, labels_tier)
     (xs, srs, ns, _), (xr, srr, nr, t0) = read(simulated, "simulated"), read(recorded, "recorded", span_s)
@@ -765,13 +758,7 @@ def phone_class(label: str) -> str:
 
 
 def _runs_of(intervals, merge_gap_s=MERGE_GAP_S) -> tuple:
-    out = []
-    for a, b in intervals:
-        if out and a - out[-1][1] <= merge_gap_s:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return tuple((float(a), float(b)) for a, b in out)
+    return tuple((float(a), float(b)) for a, b in merged_runs(intervals, merge_gap_s))
 
 
 def _labels_from(path, tier_name: str, intervals, kind: str | None) -> Labels:
@@ -903,15 +890,13 @@ def _listing(folder: Path, what: str) -> list:
 
     if not folder.is_dir():
         raise InputError(f"{shown(folder)}: --batch takes folders: the {what} is not a folder")
-    out = []
     try:
         with os.scandir(folder) as it:
-            for entry in it:
-                out.append(Path(entry.path))
-                if len(out) > MAX_BATCH_ENTRIES:
-                    raise InputError(f"{shown(folder)}: more than {MAX_BATCH_ENTRIES} entries (MAX_BATCH_ENTRIES)")
+            out = [Path(entry.path) for entry in itertools.islice(it, MAX_BATCH_ENTRIES + 1)]
     except OSError as exc:
         raise InputError(f"{shown(folder)}: cannot list the {what} ({exc.strerror or exc})") from None
+    if len(out) > MAX_BATCH_ENTRIES:
+        raise InputError(f"{shown(folder)}: more than {MAX_BATCH_ENTRIES} entries (MAX_BATCH_ENTRIES)")
     return sorted(out)
 
 
@@ -989,7 +974,8 @@ def write_batch(out, sim_folder, rec_folder, *, warp: bool = False, force: bool 
         for k, (stem, sim, rec, lab) in enumerate(items):
             if sim is None or rec is None:
                 counts["unpaired"] += 1
-                rows.append(batch_row(stem, sim, rec, lab, status=f"unpaired: no {'simulated' if sim is None else 'recorded'} side"))
+                missing = "simulated" if sim is None else "recorded"
+                rows.append(batch_row(stem, sim, rec, lab, status=f"unpaired: no {missing} side"))
                 continue
             try:
                 res = compare(sim, rec, warp=warp, labels=lab, labels_tier=labels_tier if lab is not None and
