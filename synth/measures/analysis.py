@@ -367,8 +367,7 @@ def run_measures(signals: dict, *, pca_peaks_s=(), adductor_peaks_s=(), max_syll
     pc = signals.get("contact_pressure_Pa")
     out["contact_pressure_max_Pa"] = float(np.max(np.asarray(pc)[voiced])) if pc is not None and voiced.any() else float("nan")
     out["mfdr_m3_s2"] = float(-np.min(du[voiced])) if voiced.any() else float("nan")
-    for k, m in enumerate(stop_measures(t, signals["contact_area_m2"], stops) if len(t) > 1 else
-                          [{"vot_s": float("nan"), "closure_voicing_s": float("nan")}] * len(stops)):
-        out[f"vot_{k + 1}_s"] = m["vot_s"]
-        out[f"closure_voicing_{k + 1}_s"] = m["closure_voicing_s"]
+    unmeasured = [{"vot_s": float("nan"), "closure_voicing_s": float("nan")}] * len(stops)  # a run of one sample
+    for k, m in enumerate(stop_measures(t, signals["contact_area_m2"], stops) if len(t) > 1 else unmeasured, 1):
+        out[f"vot_{k}_s"], out[f"closure_voicing_{k}_s"] = m["vot_s"], m["closure_voicing_s"]
     return out

@@ -11,11 +11,10 @@ single lag for the frame-by-frame measures.  The warping keeps to a Sakoe-Chiba 
 Chiba 1978): frame i of one side (10-ms frames) meets frame j of the other only where
 |i - j| <= the sides' difference in frames plus DTW_BAND_FRACTION (10 %) of the longer side, at
 least DTW_BAND_MIN_FRAMES (1 s).  Its memory is one byte a cell of the band (at most
-MAX_DTW_CELLS, 100 MB) and two rows of the accumulated cost, where the unconstrained warping held
-every frame pair (25.8 GiB for two 2-minute sides).  Where the unconstrained path keeps inside the
-band, the path is that path, bit for bit (every pair in the tests; for sides of up to 1 s the
-band holds every frame pair); it binds only where the sides drift apart by more than the band,
-e.g. two 2-minute sides offset by more than 12 s, or two 10-s sides by more than 1 s.
+MAX_DTW_CELLS, 100 MB) and two rows of the accumulated cost.  Where the unconstrained path keeps
+inside the band, the path is that path, bit for bit (for sides of up to 1 s the band holds every
+frame pair); it binds only where the sides drift apart by more than the band, e.g. two 2-minute
+sides offset by more than 12 s, or two 10-s sides by more than 1 s.
 
 Each side is refused from its header, before it is read, outside MIN_COMPARE_RATE_HZ to
 MAX_COMPARE_RATE_HZ (1.2 to 384 kHz) or beyond MAX_COMPARE_S (120 s) or MAX_COMPARE_SAMPLES
@@ -133,15 +132,13 @@ def _check_size(name, frames: int, sr: float, channels: int = 1) -> None:
 def _npz_header(zf, member: str):
     """(shape, dtype, open member file positioned at the data) of a .npy inside an open zip,
     from its header alone."""
+    readers = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
     f = zf.open(member)
     try:
         version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
-        elif version == (2, 0):
-            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
-        else:
+        if version not in readers:
             raise ValueError(f"{member}: .npy format version {version[0]}.{version[1]}")
+        shape, _, dtype = readers[version](f)
     except BaseException:
         f.close()
         raise
@@ -491,16 +488,13 @@ def compare_sides(sim: Side, rec: Side, *, warp: bool = False, lag_s: float | No
     xs, xr, sr = common_rate(sim, rec)
     lag = envelope_lag(xs, sr, xr, sr) + rec.t0_s - sim.t0_s if lag_s is None else float(lag_s)
     path = dtw_path(xs, xr, sr) + np.array([sim.t0_s, rec.t0_s]) if warp else None
-    if path is not None:
-        def to_rec(t):
-            return float(np.interp(t, path[:, 0], path[:, 1]))
-        def to_sim(t):
-            return np.interp(t, path[:, 1], path[:, 0])
-    else:
-        def to_rec(t):
-            return float(t + lag)
-        def to_sim(t):
-            return np.asarray(t) - lag
+
+    def to_rec(t):
+        return float(t + lag if path is None else np.interp(t, path[:, 0], path[:, 1]))
+
+    def to_sim(t):
+        return np.asarray(t) - lag if path is None else np.interp(t, path[:, 1], path[:, 0])
+
     pairs, mapped = _pair(sim.voiced_intervals_s, rec.voiced_intervals_s, to_rec)
     onset_d = [mapped[i][0] - rec.voiced_intervals_s[j][0] for i, j in pairs]
     offset_d = [mapped[i][1] - rec.voiced_intervals_s[j][1] for i, j in pairs]
@@ -655,18 +649,10 @@ def summarise_stops(stops) -> dict:
 
 def textgrid(side: Side, tier: str = "voicing") -> str:
     """A Praat TextGrid (long text format) with one interval tier: "V" where voiced."""
+    from corpora.textgrid import tiled
+
     xmin, xmax = side.t0_s, side.end_s
-    ivs, t = [], xmin
-    for a, b in side.voiced_intervals_s:
-        a, b = max(xmin, a), min(xmax, b)
-        if b <= a:
-            continue
-        if a > t:
-            ivs.append((t, a, ""))
-        ivs.append((a, b, "V"))
-        t = b
-    if t < xmax:
-        ivs.append((t, xmax, ""))
+    ivs = tiled([(a, b, "V") for a, b in side.voiced_intervals_s], xmin, xmax)
     x0 = "0" if xmin == 0 else repr(xmin)
     lines = ['File type = "ooTextFile"', 'Object class = "TextGrid"', "", f"xmin = {x0}", f"xmax = {xmax!r}",
              "tiers? <exists>", "size = 1", "item []:", "    item [1]:", '        class = "IntervalTier"',

@@ -267,8 +267,9 @@ class _Tracks:
     def __init__(self, x, sr):
         self.t = np.arange(0.0, x.size / sr, STEP_S)
         self.burst = referenced(level_dB(x, sr, BURST_WINDOW_S, self.t, band="high"))
-        self.closed = closed_frames(referenced(level_dB(x, sr, CLOSURE_WINDOW_S, self.t)), self.burst,
-                                    referenced(level_dB(x, sr, CLOSURE_WINDOW_S, self.t, band="mid")))
+        broadband = referenced(level_dB(x, sr, CLOSURE_WINDOW_S, self.t))
+        mid = referenced(level_dB(x, sr, CLOSURE_WINDOW_S, self.t, band="mid"))
+        self.closed = closed_frames(broadband, self.burst, mid)
 
     def frame(self, t_s: float) -> int:
         return int(min(max(round(t_s / STEP_S), 0), self.t.size - 1))
