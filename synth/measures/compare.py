@@ -510,15 +510,13 @@ def compare_sides(sim: Side, rec: Side, *, warp: bool = False, lag_s: float | No
     f_sim_voiced = np.interp(ts[inside], sim.frame_t_s, (sim.f0_Hz > 0).astype(float)) > 0.999
     both = (f_rec > 0) & f_sim_voiced & (f_sim > 0)
     cents = 1200 * np.log2(f_sim[both] / f_rec[both]) if both.any() else np.zeros(0)
+    icorr = float("nan")
     if rec.intensity_t_s.size and sim.intensity_t_s.size:
-        ti = rec.intensity_t_s
-        si = to_sim(ti)
+        si = to_sim(rec.intensity_t_s)
         ok = (si >= sim.intensity_t_s[0]) & (si <= sim.intensity_t_s[-1])
-        a = np.interp(si[ok], sim.intensity_t_s, sim.intensity_dB)
-        b = rec.intensity_dB[ok]
-        icorr = float(np.corrcoef(a, b)[0, 1]) if ok.sum() > 2 and a.std() > 0 and b.std() > 0 else float("nan")
-    else:
-        icorr = float("nan")
+        a, b = np.interp(si[ok], sim.intensity_t_s, sim.intensity_dB), rec.intensity_dB[ok]
+        if ok.sum() > 2 and a.std() > 0 and b.std() > 0:
+            icorr = float(np.corrcoef(a, b)[0, 1])
     # long-term spectral envelopes at the common rate, each level-normalised
     fmax = 0.8 * sr / 2
     f = np.linspace(100.0, fmax, 200)
