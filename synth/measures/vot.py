@@ -357,7 +357,7 @@ def _alike(a, b) -> bool:
     ea, eb = float(np.dot(a, a)), float(np.dot(b, b))
     if ea <= 0 or eb <= 0 or ea < MIN_CYCLE_AMPLITUDE**2 * eb:
         return False
-    return np.dot(a, b) >= PERIODICITY_THRESHOLD * np.sqrt(ea * eb)
+    return bool(np.dot(a, b) >= PERIODICITY_THRESHOLD * np.sqrt(ea * eb))
 
 
 class _Voicing:
