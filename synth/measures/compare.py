@@ -11,11 +11,10 @@ single lag for the frame-by-frame measures.  The warping keeps to a Sakoe-Chiba 
 Chiba 1978): frame i of one side (10-ms frames) meets frame j of the other only where
 |i - j| <= the sides' difference in frames plus DTW_BAND_FRACTION (10 %) of the longer side, at
 least DTW_BAND_MIN_FRAMES (1 s).  Its memory is one byte a cell of the band (at most
-MAX_DTW_CELLS, 100 MB) and two rows of the accumulated cost, where the unconstrained warping held
-every frame pair (25.8 GiB for two 2-minute sides).  Where the unconstrained path keeps inside the
-band, the path is that path, bit for bit (every pair in the tests; for sides of up to 1 s the
-band holds every frame pair); it binds only where the sides drift apart by more than the band,
-e.g. two 2-minute sides offset by more than 12 s, or two 10-s sides by more than 1 s.
+MAX_DTW_CELLS, 100 MB) and two rows of the accumulated cost.  Where the unconstrained path keeps
+inside the band, the path is that path, bit for bit (for sides of up to 1 s the band holds every
+frame pair); it binds only where the sides drift apart by more than the band, e.g. two 2-minute
+sides offset by more than 12 s, or two 10-s sides by more than 1 s.
 
 Each side is refused from its header, before it is read, outside MIN_COMPARE_RATE_HZ to
 MAX_COMPARE_RATE_HZ (1.2 to 384 kHz) or beyond MAX_COMPARE_S (120 s) or MAX_COMPARE_SAMPLES
@@ -33,6 +32,7 @@ described there).
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from dataclasses import dataclass, field
@@ -42,8 +42,9 @@ import numpy as np
 from numba import njit
 from scipy import signal as sps
 
-from ..exceptions import InputError
-from .praat import PITCH_CEILING_HZ, PITCH_FLOOR_HZ, TIME_STEP_S, voiced_runs
+from ..exceptions import InputError, shown
+from . import phonetable, vot
+from .praat import PITCH_CEILING_HZ, PITCH_FLOOR_HZ, TIME_STEP_S, merged_runs, voiced_runs
 
 MERGE_GAP_S = 0.03
 MIN_VOICED_S = 0.03
@@ -131,15 +132,13 @@ def _check_size(name, frames: int, sr: float, channels: int = 1) -> None:
 def _npz_header(zf, member: str):
     """(shape, dtype, open member file positioned at the data) of a .npy inside an open zip,
     from its header alone."""
+    readers = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
     f = zf.open(member)
     try:
         version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, _, dtype = np.lib.format.read_array_header_1_0(f)
-        elif version == (2, 0):
-            shape, _, dtype = np.lib.format.read_array_header_2_0(f)
-        else:
+        if version not in readers:
             raise ValueError(f"{member}: .npy format version {version[0]}.{version[1]}")
+        shape, _, dtype = readers[version](f)
     except BaseException:
         f.close()
         raise
@@ -217,6 +216,14 @@ def _span_frames(name, span, frames: int, sr: float) -> tuple[int, int]:
     return i0, i1 - i0
 
 
+def _cut(name, x, sr: float, span) -> tuple[np.ndarray, float, str, float]:
+    """(samples, rate, name, start s) of the ``span`` (start, end; None: the whole) of ``x``."""
+    if span is None:
+        return x, sr, str(name), 0.0
+    i0, n = _span_frames(name, span, len(x), sr)
+    return np.asarray(x)[i0:i0 + n], sr, str(name), i0 / sr
+
+
 def read_audio(path, span_s=None) -> tuple[np.ndarray, float, str]:
     """(mono samples, rate, name) from a WAV/FLAC/... file or a ``synth run`` output folder; a
     side outside the rates, channels and lengths of :func:`_check_size` is refused from its
@@ -234,11 +241,7 @@ def read_span(path, span_s=None) -> tuple[np.ndarray, float, str, float]:
     p = Path(path)
     if p.is_dir():
         if (p / "signals.npz").exists():
-            x, sr = _read_run_signals(p)
-            if span is None:
-                return x, sr, str(p), 0.0
-            i0, n = _span_frames(p, span, x.size, sr)
-            return x[i0:i0 + n], sr, str(p), i0 / sr
+            return _cut(p, *_read_run_signals(p), span)
         if (p / "audio.wav").exists():
             p = p / "audio.wav"
         else:
@@ -282,8 +285,6 @@ def analyse(x, sr_Hz, name="", *, time_step_s=TIME_STEP_S, pitch_floor_Hz=PITCH_
     ``x`` starts on its file's axis (a span's start); every time of the Side is on that axis."""
     import parselmouth
 
-    from .vot import MIN_SAMPLE_RATE_HZ, acoustic_vot
-
     snd = parselmouth.Sound(np.asarray(x, dtype=np.float64), sampling_frequency=float(sr_Hz))
     pitch = snd.to_pitch_ac(time_step=time_step_s, pitch_floor=pitch_floor_Hz, pitch_ceiling=pitch_ceiling_Hz)
     t = np.asarray(pitch.xs())
@@ -297,8 +298,8 @@ def analyse(x, sr_Hz, name="", *, time_step_s=TIME_STEP_S, pitch_floor_Hz=PITCH_
     nper = int(min(2048, 2 ** math.floor(math.log2(max(64, len(x) // 4)))))
     f, pxx = sps.welch(x, fs=sr_Hz, nperseg=nper)
     ltas = 10 * np.log10(pxx + 1e-30)
-    vots = (acoustic_vot(x, sr_Hz, time_step_s=time_step_s, pitch_floor_Hz=pitch_floor_Hz,
-                         pitch_ceiling_Hz=pitch_ceiling_Hz) if sr_Hz >= MIN_SAMPLE_RATE_HZ else [])
+    pitch_range = {"pitch_floor_Hz": pitch_floor_Hz, "pitch_ceiling_Hz": pitch_ceiling_Hz}
+    vots = vot.acoustic_vot(x, sr_Hz, time_step_s=time_step_s, **pitch_range) if sr_Hz >= vot.MIN_SAMPLE_RATE_HZ else []
     t0 = float(t0_s)
     if t0:
         t, ti = t + t0, ti + t0
@@ -331,29 +332,28 @@ def envelope_lag(sim: np.ndarray, sr_sim: float, rec: np.ndarray, sr_rec: float)
     return ((k - (a.size - 1)) + frac) / ENVELOPE_RATE_HZ
 
 
-def _resampled_length(n: int, s: float, sr: float) -> int:
-    """The length :func:`common_rate` gives ``n`` samples at rate ``s`` brought to ``sr``."""
-    if s == sr:
-        return n
+def _ratio(s: float, sr: float) -> tuple[int, int]:
+    """(up, down) of the polyphase resampling from rate ``s`` to ``sr``."""
     from fractions import Fraction
 
     q = Fraction(sr / s).limit_denominator(1000)
-    return -(-n * q.numerator // q.denominator)
+    return q.numerator, q.denominator
+
+
+def _resampled_length(n: int, s: float, sr: float) -> int:
+    """The length :func:`common_rate` gives ``n`` samples at rate ``s`` brought to ``sr``."""
+    up, down = _ratio(s, sr)
+    return -(-n * up // down)
 
 
 def common_rate(sim: Side, rec: Side):
     """Both signals at the lower of the two rates."""
     sr = min(sim.sr_Hz, rec.sr_Hz)
 
-    def to(x, s):
-        if s == sr:
-            return x
-        from fractions import Fraction
+    def to(side):
+        return side.x if side.sr_Hz == sr else sps.resample_poly(side.x, *_ratio(side.sr_Hz, sr))
 
-        q = Fraction(sr / s).limit_denominator(1000)
-        return sps.resample_poly(x, q.numerator, q.denominator)
-
-    return to(sim.x, sim.sr_Hz), to(rec.x, rec.sr_Hz), sr
+    return to(sim), to(rec), sr
 
 
 #: the frame hop of the warping's band energies (s)
@@ -437,17 +437,11 @@ def _dtw_banded(A, B, radius, steps):
             for k in range(d):
                 t = A[i - 1, k] - B[j - 1, k]
                 s += t * t
-            diag = prev[j - 1]
-            up = prev[j]
-            left = cur[j - 1]
-            best = diag
-            step = 0
-            if up < best:
-                best = up
-                step = 1
-            if left < best:
-                best = left
-                step = 2
+            best, step = prev[j - 1], 0  # diagonal, up, left: the first of the least
+            if prev[j] < best:
+                best, step = prev[j], 1
+            if cur[j - 1] < best:
+                best, step = cur[j - 1], 2
             cur[j] = math.sqrt(s) + best
             steps[i - 1, j - lo] = step
         prev, cur = cur, prev
@@ -494,16 +488,13 @@ def compare_sides(sim: Side, rec: Side, *, warp: bool = False, lag_s: float | No
     xs, xr, sr = common_rate(sim, rec)
     lag = envelope_lag(xs, sr, xr, sr) + rec.t0_s - sim.t0_s if lag_s is None else float(lag_s)
     path = dtw_path(xs, xr, sr) + np.array([sim.t0_s, rec.t0_s]) if warp else None
-    if path is not None:
-        def to_rec(t):
-            return float(np.interp(t, path[:, 0], path[:, 1]))
-        def to_sim(t):
-            return np.interp(t, path[:, 1], path[:, 0])
-    else:
-        def to_rec(t):
-            return float(t + lag)
-        def to_sim(t):
-            return np.asarray(t) - lag
+
+    def to_rec(t):
+        return float(t + lag if path is None else np.interp(t, path[:, 0], path[:, 1]))
+
+    def to_sim(t):
+        return np.asarray(t) - lag if path is None else np.interp(t, path[:, 1], path[:, 0])
+
     pairs, mapped = _pair(sim.voiced_intervals_s, rec.voiced_intervals_s, to_rec)
     onset_d = [mapped[i][0] - rec.voiced_intervals_s[j][0] for i, j in pairs]
     offset_d = [mapped[i][1] - rec.voiced_intervals_s[j][1] for i, j in pairs]
@@ -519,15 +510,13 @@ def compare_sides(sim: Side, rec: Side, *, warp: bool = False, lag_s: float | No
     f_sim_voiced = np.interp(ts[inside], sim.frame_t_s, (sim.f0_Hz > 0).astype(float)) > 0.999
     both = (f_rec > 0) & f_sim_voiced & (f_sim > 0)
     cents = 1200 * np.log2(f_sim[both] / f_rec[both]) if both.any() else np.zeros(0)
+    icorr = float("nan")
     if rec.intensity_t_s.size and sim.intensity_t_s.size:
-        ti = rec.intensity_t_s
-        si = to_sim(ti)
+        si = to_sim(rec.intensity_t_s)
         ok = (si >= sim.intensity_t_s[0]) & (si <= sim.intensity_t_s[-1])
-        a = np.interp(si[ok], sim.intensity_t_s, sim.intensity_dB)
-        b = rec.intensity_dB[ok]
-        icorr = float(np.corrcoef(a, b)[0, 1]) if ok.sum() > 2 and a.std() > 0 and b.std() > 0 else float("nan")
-    else:
-        icorr = float("nan")
+        a, b = np.interp(si[ok], sim.intensity_t_s, sim.intensity_dB), rec.intensity_dB[ok]
+        if ok.sum() > 2 and a.std() > 0 and b.std() > 0:
+            icorr = float(np.corrcoef(a, b)[0, 1])
     # long-term spectral envelopes at the common rate, each level-normalised
     fmax = 0.8 * sr / 2
     f = np.linspace(100.0, fmax, 200)
@@ -599,13 +588,7 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
     compare.json's "labelled_stops" with its status (found, no burst found, no voicing found)."""
 
     def read(s, label, span=None):
-        if isinstance(s, tuple):
-            x, sr = s[0], float(s[1])
-            if span is None:
-                return x, sr, label, 0.0
-            i0, n = _span_frames(label, check_span(span), len(x), sr)
-            return np.asarray(x)[i0:i0 + n], sr, label, i0 / sr
-        return read_span(s, span)
+        return _cut(label, s[0], float(s[1]), check_span(span)) if isinstance(s, tuple) else read_span(s, span)
 
     lab = labels if isinstance(labels, Labels) or labels is None else read_labels(labels, labels_tier)
     (xs, srs, ns, _), (xr, srr, nr, t0) = read(simulated, "simulated"), read(recorded, "recorded", span_s)
@@ -619,13 +602,12 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
         praat = rec.voiced_intervals_s
         rec.voiced_intervals_s = [(a, b) for a, b in lab.voiced_s]
         if lab.stops_s:
-            from .vot import labelled_vots
-
             kw = {k: analysis_options[k] for k in ("time_step_s", "pitch_floor_Hz", "pitch_ceiling_Hz")
                   if k in analysis_options}  # fmt: skip
-            found = labelled_vots(rec.x, rec.sr_Hz, [(a - t0, b - t0) for a, b in lab.stops_s], **kw) \
-                if rec.sr_Hz >= _vot_min_rate() else []
-            stops = [_shifted(v, t0) for v in found] if found else [_no_burst(a, b) for a, b in lab.stops_s]
+            found = []
+            if rec.sr_Hz >= vot.MIN_SAMPLE_RATE_HZ:  # else no burst band fits: every stop NO_BURST
+                found = vot.labelled_vots(rec.x, rec.sr_Hz, [(a - t0, b - t0) for a, b in lab.stops_s], **kw)
+            stops = [_shifted(v, t0) for v in found] or [vot.StopVot(a, b, vot.NO_BURST) for a, b in lab.stops_s]
             rec.vot_intervals_s = [(v.release_s, v.voicing_onset_s) for v in stops if v.status == "found"]
     res = compare_sides(sim, rec, warp=warp)
     if lab is not None:
@@ -643,12 +625,6 @@ def compare(simulated, recorded, *, warp: bool = False, return_sides: bool = Fal
     return res
 
 
-def _vot_min_rate() -> float:
-    from .vot import MIN_SAMPLE_RATE_HZ
-
-    return MIN_SAMPLE_RATE_HZ
-
-
 def _shifted(v, t0: float):
     """A labelled_vots StopVot moved by ``t0`` (s) onto the file's axis."""
     import dataclasses
@@ -659,38 +635,22 @@ def _shifted(v, t0: float):
                                voicing_onset_s=sh(v.voicing_onset_s))  # fmt: skip
 
 
-def _no_burst(a, b):
-    """A labelled stop of a recording below vot.MIN_SAMPLE_RATE_HZ, where no burst band fits."""
-    from .vot import NO_BURST, StopVot
-
-    return StopVot(a, b, NO_BURST)
-
-
 def summarise_stops(stops) -> dict:
     """compare.json's "labelled_stops": how many, how many found, and every stop with its
     status (found, no burst found, no voicing found), release, voicing onset and VOT."""
-    from .vot import FOUND, NO_BURST, NO_VOICING
-
-    return {"total": len(stops), "found": sum(v.status == FOUND for v in stops),
-            "no_burst_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == NO_BURST],
-            "no_voicing_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == NO_VOICING],
+    return {"total": len(stops), "found": sum(v.status == vot.FOUND for v in stops),
+            "no_burst_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops if v.status == vot.NO_BURST],
+            "no_voicing_found": [[round(v.start_s, 5), round(v.end_s, 5)] for v in stops
+                                 if v.status == vot.NO_VOICING],
             "stops": [v.as_dict() for v in stops]}  # fmt: skip
 
 
 def textgrid(side: Side, tier: str = "voicing") -> str:
     """A Praat TextGrid (long text format) with one interval tier: "V" where voiced."""
+    from corpora.textgrid import tiled
+
     xmin, xmax = side.t0_s, side.end_s
-    ivs, t = [], xmin
-    for a, b in side.voiced_intervals_s:
-        a, b = max(xmin, a), min(xmax, b)
-        if b <= a:
-            continue
-        if a > t:
-            ivs.append((t, a, ""))
-        ivs.append((a, b, "V"))
-        t = b
-    if t < xmax:
-        ivs.append((t, xmax, ""))
+    ivs = tiled([(a, b, "V") for a, b in side.voiced_intervals_s], xmin, xmax)
     x0 = "0" if xmin == 0 else repr(xmin)
     lines = ['File type = "ooTextFile"', 'Object class = "TextGrid"', "", f"xmin = {x0}", f"xmax = {xmax!r}",
              "tiers? <exists>", "size = 1", "item []:", "    item [1]:", '        class = "IntervalTier"',
@@ -714,15 +674,13 @@ PHONE_TIERS = ("phones", "phone", "phons", "phon", "segments", "segment")
 WORD_TIERS = ("words", "word")
 #: sonorant consonants (voiced throughout, so part of the labels' voiced stretches with the vowels):
 #: ARPAbet (any case), IPA and SAMPA
-SONORANTS = frozenset([
-    "M", "N", "NG", "L", "R", "W", "Y", "EL", "EM", "EN", "ENG", "NX", "DX", "m", "n", "ŋ", "ɲ", "ɳ", "ɴ", "ɱ", "l",
-    "ɫ", "ɭ", "ʎ", "ʟ", "ɹ", "ɻ", "r", "ɾ", "ɽ", "ʀ", "w", "j", "ʋ", "ɰ", "ɥ", "J", "4", "r\\", "l`", "n`", "J\\"
-])
+SONORANTS = frozenset(
+    "M N NG L R W Y EL EM EN ENG NX DX m n ŋ ɲ ɳ ɴ ɱ l ɫ ɭ ʎ ʟ ɹ ɻ r ɾ ɽ ʀ w j ʋ ɰ ɥ J 4 r\\ l` n` J\\".split()
+)
 #: vowels of SAMPA (X-SAMPA) that the phone table (synth.scenario.phones) does not know
-SAMPA_VOWELS = frozenset([
-    "@", "V", "A", "{", "E", "I", "U", "O", "Q", "3", "6", "a", "e", "i", "o", "u", "y", "2", "9", "&", "eI", "aI",
-    "OI", "@U", "aU", "oU", "I@", "e@", "U@", "i:", "u:", "A:", "O:", "3:", "Y", "}", "1", "7", "8", "M"
-])
+SAMPA_VOWELS = frozenset(
+    "@ V A { E I U O Q 3 6 a e i o u y 2 9 & eI aI OI @U aU oU I@ e@ U@ i: u: A: O: 3: Y } 1 7 8 M".split()
+)
 #: IPA vowel letters: a label made of these (and diacritics) is a vowel; in ASCII, of at most two
 IPA_VOWELS = frozenset("aeiouyɑæɐɒəɛɜɞɤɨɪɵøœɶʉʊʌʏɚɝɘɯ")
 #: IPA diacritics (aspirated, ejective, palatalised, labialised, velarised, pharyngealised, dental, apical,
@@ -731,7 +689,7 @@ IPA_VOWELS = frozenset("aeiouyɑæɐɒəɛɜɞɤɨɪɵøœɶʉʊʌʏɚɝɘɯ")
 IPA_MARKS = dict.fromkeys(map(ord, "\u02b0\u02bc\u02b2\u02b7\u02e0\u02e4\u032a\u033a\u033b\u0325\u032c\u0303\u031a"
                                     "\u0329\u032f\u02c8\u02cc\u02d0\u02d1\u0361\u035c"))
 #: stop letters: one of these, or (ARPAbet, upper case) a cluster of them such as PT, is a stop
-STOP_LETTERS = frozenset(["p", "b", "t", "d", "k", "g", "q", "ɢ", "c", "ɟ", "ɡ", "P", "B", "T", "D", "K", "G"])
+STOP_LETTERS = frozenset("p b t d k g q ɢ c ɟ ɡ P B T D K G".split())
 #: a phone of the HTS full-context format (CMU ARCTIC's .lab files): "x^sil-hh+iy=t@1_2/A:..."
 _HTS = re.compile(r"^[^\^]*\^[^-]*-([^+]+)\+")
 
@@ -765,8 +723,6 @@ def phone_class(label: str) -> str:
     """"vowel", "sonorant", "stop", "silence" or "other" for a phone label: ARPAbet (stress
     digits stripped, any case), IPA (diacritics, stress and length marks stripped) or SAMPA; the
     vowels and stops of synth.scenario.phones's table first."""
-    from . import phonetable
-
     raw = label.strip()
     if raw.lower() in phonetable.SILENCE or raw in ("#", "<p:>", "_", "sil", "SIL", "pau", "sp", "spn"):
         return "silence"
@@ -786,21 +742,13 @@ def phone_class(label: str) -> str:
 
 
 def _runs_of(intervals, merge_gap_s=MERGE_GAP_S) -> tuple:
-    out = []
-    for a, b in intervals:
-        if out and a - out[-1][1] <= merge_gap_s:
-            out[-1][1] = max(out[-1][1], b)
-        else:
-            out.append([a, b])
-    return tuple((float(a), float(b)) for a, b in out)
+    return tuple((float(a), float(b)) for a, b in merged_runs(intervals, merge_gap_s))
 
 
 def _labels_from(path, tier_name: str, intervals, kind: str | None) -> Labels:
     """Labels from (start, end, text) intervals: silences dropped, the kind decided (phones when
     at least half the other labels are phones the classes know), the voiced stretches and the
     stops."""
-    from . import phonetable
-
     ivs = sorted((float(a), float(b), str(t)) for a, b, t in intervals if b > a and str(t).strip() and
                  str(t).strip().lower() not in phonetable.SILENCE and phone_class(str(t)) != "silence")  # fmt: skip
     classes = [phone_class(t) for _, _, t in ivs]
@@ -822,8 +770,6 @@ def read_labels(path, tier: str | None = None) -> Labels:
     line naming the file."""
     import corpora
 
-    from ..exceptions import shown
-
     p = Path(path)
     name = shown(p)
     if p.suffix.lower() == ".lab":
@@ -838,26 +784,20 @@ def read_labels(path, tier: str | None = None) -> Labels:
         raise InputError(str(exc)) from None
     tiers = [t for t in grid.tiers if isinstance(t, corpora.IntervalTier)]
     listed = ", ".join(repr(t.name) for t in grid.tiers) or "none"
-    if tier is not None:
-        found = [t for t in grid.tiers if t.name == tier] or [t for t in grid.tiers if t.name.lower() == tier.lower()]
-        if not found:
-            raise InputError(f"{name}: no tier named {tier!r}; its tiers: {listed}")
-        if not isinstance(found[0], corpora.IntervalTier):
-            raise InputError(f"{name}: tier {tier!r} is a point tier; labels need an interval tier")
-        chosen, kind = found[0], ("phones" if found[0].name.lower() in PHONE_TIERS else
-                                  "words" if found[0].name.lower() in WORD_TIERS else None)  # fmt: skip
-    else:
-        chosen = kind = None
-        for names, k in ((PHONE_TIERS, "phones"), (WORD_TIERS, "words")):
-            named = [t for t in tiers if t.name.lower() in names]
-            if named:
-                chosen, kind = named[0], k
-                break
+    if tier is not None:  # the tier of that name, else of that name in another case
+        chosen = min((t for t in grid.tiers if t.name.lower() == tier.lower()), key=lambda t: t.name != tier,
+                     default=None)  # fmt: skip
         if chosen is None:
-            if len(tiers) != 1:
-                raise InputError(f"{name}: {len(tiers)} interval tiers and none named phones or words (its tiers: "
-                                 f"{listed}); choose one with --recorded-tier")  # fmt: skip
-            chosen = tiers[0]
+            raise InputError(f"{name}: no tier named {tier!r}; its tiers: {listed}")
+        if not isinstance(chosen, corpora.IntervalTier):
+            raise InputError(f"{name}: tier {tier!r} is a point tier; labels need an interval tier")
+    else:  # the first tier named for phones, else for words, else the only interval tier
+        named = [t for names in (PHONE_TIERS, WORD_TIERS) for t in tiers if t.name.lower() in names]
+        if not named and len(tiers) != 1:
+            raise InputError(f"{name}: {len(tiers)} interval tiers and none named phones or words (its tiers: "
+                             f"{listed}); choose one with --recorded-tier")  # fmt: skip
+        chosen = (named or tiers)[0]
+    kind = "phones" if chosen.name.lower() in PHONE_TIERS else "words" if chosen.name.lower() in WORD_TIERS else None
     if len(chosen.intervals) > MAX_LABELS:
         raise InputError(f"{name}: tier {chosen.name!r} has {len(chosen.intervals)} intervals, over the limit of "
                          f"{MAX_LABELS} (MAX_LABELS)")  # fmt: skip
@@ -872,11 +812,7 @@ def read_lab(path) -> list:
     full-context label ("x^sil-hh+iy=t@1_2/A:...") stands for its phone ("hh").  Read through
     corpora.files (a regular file of at most MAX_LABEL_BYTES); errors are one line naming the
     file and the line."""
-    import math
-
     import corpora.files
-
-    from ..exceptions import shown
 
     name = shown(path)
     try:
@@ -936,19 +872,15 @@ BATCH_COLUMNS = ("stem", "simulated", "recorded", "labels", "status", "lag_s", "
 def _listing(folder: Path, what: str) -> list:
     import os
 
-    from ..exceptions import shown
-
     if not folder.is_dir():
         raise InputError(f"{shown(folder)}: --batch takes folders: the {what} is not a folder")
-    out = []
     try:
         with os.scandir(folder) as it:
-            for entry in it:
-                out.append(Path(entry.path))
-                if len(out) > MAX_BATCH_ENTRIES:
-                    raise InputError(f"{shown(folder)}: more than {MAX_BATCH_ENTRIES} entries (MAX_BATCH_ENTRIES)")
+            out = [Path(entry.path) for entry in itertools.islice(it, MAX_BATCH_ENTRIES + 1)]
     except OSError as exc:
         raise InputError(f"{shown(folder)}: cannot list the {what} ({exc.strerror or exc})") from None
+    if len(out) > MAX_BATCH_ENTRIES:
+        raise InputError(f"{shown(folder)}: more than {MAX_BATCH_ENTRIES} entries (MAX_BATCH_ENTRIES)")
     return sorted(out)
 
 
@@ -1026,7 +958,8 @@ def write_batch(out, sim_folder, rec_folder, *, warp: bool = False, force: bool 
         for k, (stem, sim, rec, lab) in enumerate(items):
             if sim is None or rec is None:
                 counts["unpaired"] += 1
-                rows.append(batch_row(stem, sim, rec, lab, status=f"unpaired: no {'simulated' if sim is None else 'recorded'} side"))
+                missing = "simulated" if sim is None else "recorded"
+                rows.append(batch_row(stem, sim, rec, lab, status=f"unpaired: no {missing} side"))
                 continue
             try:
                 res = compare(sim, rec, warp=warp, labels=lab, labels_tier=labels_tier if lab is not None and
