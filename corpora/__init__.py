@@ -21,6 +21,26 @@ HIHIHI_DIR = Path(__file__).resolve().parent / "hihihi"
 HIHIHI_EMG = HIHIHI_DIR / "hihihi_emg_reconstructed.csv"
 HIHIHI_CONFIG = HIHIHI_DIR / "hihihi.toml"
 
-__all__ = ["HIHIHI_CONFIG", "HIHIHI_DIR", "HIHIHI_EMG", "MUSCLES", "EmgActivation", "EmgProcessing", "EmgRecording",
-           "IntervalTier", "ParameterError", "PointTier", "TextGrid", "activations", "assign_channels", "edf", "envelope",
-           "guess_kind", "mvc_levels", "read_emg", "read_textgrid", "write_emg", "write_textgrid"]
+__all__ = [
+    "HIHIHI_CONFIG",
+    "HIHIHI_DIR",
+    "HIHIHI_EMG",
+    "MUSCLES",
+    "EmgActivation",
+    "EmgProcessing",
+    "EmgRecording",
+    "IntervalTier",
+    "ParameterError",
+    "PointTier",
+    "TextGrid",
+    "activations",
+    "assign_channels",
+    "edf",
+    "envelope",
+    "guess_kind",
+    "mvc_levels",
+    "read_emg",
+    "read_textgrid",
+    "write_emg",
+    "write_textgrid",
+]

@@ -60,7 +60,9 @@ class EmgRecording:
             raise ParameterError(f"{self.path}: {d.shape[1]} data columns but {len(chans)} channel names")
         lo, hi = RATE_RANGE_HZ
         if not (isinstance(self.sr_Hz, (int, float)) and math.isfinite(self.sr_Hz) and lo <= self.sr_Hz <= hi):
-            raise ParameterError(f"{self.path}: sample rate {self.sr_Hz!r} Hz is outside the allowed range [{lo:g}, {hi:g}] Hz")
+            raise ParameterError(
+                f"{self.path}: sample rate {self.sr_Hz!r} Hz is outside the allowed range [{lo:g}, {hi:g}] Hz"
+            )
         bad = ~np.isfinite(d)
         if bad.any():
             i, j = np.argwhere(bad)[0]
@@ -92,8 +94,16 @@ def _seconds(x: float) -> str:
     return f"{x:.0f} s" if x >= 100 else f"{x:.3g} s"
 
 
-def too_long(path, samples: int, columns: int, sr_Hz: float | None, limit: int | None, *,
-             estimated: str = "", values: int | None = None) -> str | None:
+def too_long(
+    path,
+    samples: int,
+    columns: int,
+    sr_Hz: float | None,
+    limit: int | None,
+    *,
+    estimated: str = "",
+    values: int | None = None,
+) -> str | None:
     """The message refusing a file of ``samples`` x ``columns`` values (or ``values``, where the
     columns differ in length: a MAT file's variables) over ``limit`` (None: no limit), or None if
     it is within the limit.  ``sr_Hz`` (None if unknown) turns samples into seconds;
@@ -104,8 +114,11 @@ def too_long(path, samples: int, columns: int, sr_Hz: float | None, limit: int |
         return None
     per_piece = max(1, limit * samples // values)  # samples a piece may hold
     pieces = -(-samples // per_piece)
-    what = f"{samples} samples x {columns} columns = {values} values" if exact else (
-        f"{values} values in {columns} columns, the longest {samples} samples")
+    what = (
+        f"{samples} samples x {columns} columns = {values} values"
+        if exact
+        else (f"{values} values in {columns} columns, the longest {samples} samples")
+    )
     if sr_Hz:
         size = f"{_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({what})"
         piece = f"{_seconds(math.floor(per_piece / sr_Hz))}" if per_piece >= sr_Hz else _seconds(per_piece / sr_Hz)
@@ -114,12 +127,22 @@ def too_long(path, samples: int, columns: int, sr_Hz: float | None, limit: int |
         size, piece = what, f"at most {per_piece} samples"
     est = f"about {size}, estimated from {estimated}" if estimated else size
     why = " (MAX_EMG_VALUES: a whole recording is read and processed in memory)" if limit == MAX_EMG_VALUES else ""
-    return (f"{path}: too long to read at once: {est}, over the limit of {limit} values{why}; split it into "
-            f"{pieces} pieces of {piece} and run each (with [emg] normalise = \"mvc\" the pieces share one scale)")
+    return (
+        f"{path}: too long to read at once: {est}, over the limit of {limit} values{why}; split it into "
+        f'{pieces} pieces of {piece} and run each (with [emg] normalise = "mvc" the pieces share one scale)'
+    )
 
 
-def check_size(path, samples: int, columns: int, sr_Hz: float | None, limit: int | None, *,
-               estimated: str = "", values: int | None = None) -> None:
+def check_size(
+    path,
+    samples: int,
+    columns: int,
+    sr_Hz: float | None,
+    limit: int | None,
+    *,
+    estimated: str = "",
+    values: int | None = None,
+) -> None:
     """ParameterError (the :func:`too_long` message) if the file is over ``limit`` values."""
     msg = too_long(path, samples, columns, sr_Hz, limit, estimated=estimated, values=values)
     if msg is not None:
@@ -128,7 +151,9 @@ def check_size(path, samples: int, columns: int, sr_Hz: float | None, limit: int
         raise ParameterError(msg)
 
 
-def too_long_to_run(path, samples: int, sr_Hz: float, max_duration_s: float | None, *, estimated: str = "") -> str | None:
+def too_long_to_run(
+    path, samples: int, sr_Hz: float, max_duration_s: float | None, *, estimated: str = ""
+) -> str | None:
     """The message refusing a recording of ``samples`` at ``sr_Hz`` that lasts longer than
     ``max_duration_s`` (None: no limit), or None."""
     if max_duration_s is None or not sr_Hz or samples / sr_Hz <= max_duration_s:
@@ -136,12 +161,16 @@ def too_long_to_run(path, samples: int, sr_Hz: float, max_duration_s: float | No
     per_piece = max(1, int(math.floor(max_duration_s * sr_Hz)))
     pieces = -(-samples // per_piece)
     est = f", estimated from {estimated}" if estimated else ""
-    return (f"{path}: too long: {_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({samples} samples{est}), over the limit of "
-            f"{max_duration_s:g} s for one EMG file; split it into {pieces} pieces of at most "
-            f"{_seconds(per_piece / sr_Hz)} ({per_piece} samples) and run each")
+    return (
+        f"{path}: too long: {_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({samples} samples{est}), over the limit of "
+        f"{max_duration_s:g} s for one EMG file; split it into {pieces} pieces of at most "
+        f"{_seconds(per_piece / sr_Hz)} ({per_piece} samples) and run each"
+    )
 
 
-def check_duration(path, samples: int, sr_Hz: float | None, max_duration_s: float | None, *, estimated: str = "") -> None:
+def check_duration(
+    path, samples: int, sr_Hz: float | None, max_duration_s: float | None, *, estimated: str = ""
+) -> None:
     """ParameterError (the :func:`too_long_to_run` message) if the recording lasts longer than
     ``max_duration_s``."""
     msg = too_long_to_run(path, samples, sr_Hz, max_duration_s, estimated=estimated)
@@ -223,7 +252,9 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
         for j, name in enumerate(rec.channels):
             hits = channel_muscles(name)
             if len(hits) > 1:
-                raise ParameterError(f"{rec.path}: channel {name!r} names several muscles {sorted(hits)}; give a mapping")
+                raise ParameterError(
+                    f"{rec.path}: channel {name!r} names several muscles {sorted(hits)}; give a mapping"
+                )
             if hits:
                 m = hits.pop()
                 if m in out:
@@ -234,7 +265,7 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
         if not out:
             raise ParameterError(
                 f"{rec.path}: no channel is named after a muscle ({', '.join(MUSCLES)}); channels are "
-                f"{shown_channels(rec.channels)}: give a mapping, e.g. --channels {','.join(['PCA', 'CT', 'TA', 'LCA'][:len(rec.channels)])}"
+                f"{shown_channels(rec.channels)}: give a mapping, e.g. --channels {','.join(['PCA', 'CT', 'TA', 'LCA'][: len(rec.channels)])}"
             )
         return out
     if isinstance(mapping, str):
@@ -243,10 +274,14 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
         for m, ch in mapping.items():
             mu = str(m).upper()
             if mu not in MUSCLES:
-                raise ParameterError(f"{rec.path}: channel mapping: unknown muscle {m!r}; muscles are {', '.join(MUSCLES)}")
+                raise ParameterError(
+                    f"{rec.path}: channel mapping: unknown muscle {m!r}; muscles are {', '.join(MUSCLES)}"
+                )
             lower = [c.lower() for c in rec.channels]
             if str(ch).lower() not in lower:
-                raise ParameterError(f"{rec.path}: the mapping names channel {ch!r}, which is not in the file {shown_channels(rec.channels)}")
+                raise ParameterError(
+                    f"{rec.path}: the mapping names channel {ch!r}, which is not in the file {shown_channels(rec.channels)}"
+                )
             out[mu] = lower.index(str(ch).lower())
         return out
     mapping = list(mapping)
@@ -259,7 +294,9 @@ def assign_channels(rec: EmgRecording, mapping=None) -> dict:
             continue
         mu = m.upper()
         if mu not in MUSCLES:
-            raise ParameterError(f"{rec.path}: channel mapping: unknown muscle {m!r} for channel {j + 1}; muscles are {', '.join(MUSCLES)} (or - to skip)")
+            raise ParameterError(
+                f"{rec.path}: channel mapping: unknown muscle {m!r} for channel {j + 1}; muscles are {', '.join(MUSCLES)} (or - to skip)"
+            )
         if mu in out:
             raise ParameterError(f"{rec.path}: channel mapping: {mu} is given twice")
         out[mu] = j

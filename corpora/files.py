@@ -42,7 +42,9 @@ def open_regular(path, *, max_bytes: int | None, what: str = "input file", binar
         if stat.S_ISDIR(st.st_mode):
             raise ParameterError(f"{path}: is a folder; expected the {what} as a file")
         if not stat.S_ISREG(st.st_mode):
-            raise ParameterError(f"{path}: not a regular file (a device, a FIFO or a socket); expected the {what} as a regular file")
+            raise ParameterError(
+                f"{path}: not a regular file (a device, a FIFO or a socket); expected the {what} as a regular file"
+            )
         if max_bytes is not None and st.st_size > max_bytes:
             raise ParameterError(f"{path}: {_mb(st.st_size)}, over the limit of {_mb(max_bytes)} for the {what}")
         os.set_blocking(fd, True)

@@ -123,14 +123,14 @@ def sosfiltfilt(sos, x, padlen: int) -> np.ndarray:
     if padlen >= x.size:
         raise ValueError(f"padlen {padlen} must be shorter than the signal ({x.size} samples)")
     if padlen > 0:
-        ext = np.concatenate([2 * x[0] - x[padlen:0:-1], x, 2 * x[-1] - x[-2:-(padlen + 2):-1]])
+        ext = np.concatenate([2 * x[0] - x[padlen:0:-1], x, 2 * x[-1] - x[-2 : -(padlen + 2) : -1]])
     else:
         ext = x
     zi = sosfilt_zi(sos)
     y, _ = sosfilt(sos, ext, zi * ext[0])
     y, _ = sosfilt(sos, y[::-1], zi * y[-1])
     y = y[::-1]
-    return np.ascontiguousarray(y[padlen:y.size - padlen] if padlen > 0 else y)
+    return np.ascontiguousarray(y[padlen : y.size - padlen] if padlen > 0 else y)
 
 
 def find_peaks(x, *, distance: float = 1, height: float | None = None) -> np.ndarray:

@@ -60,8 +60,16 @@ NEAR_MAX = 0.95
 NEAR_MAX_S = 0.050
 
 
-def setting(default, unit: str = "", lo: float = -math.inf, hi: float = math.inf, source: str = "", *,
-            kind: str = "number", choices: tuple = ()):
+def setting(
+    default,
+    unit: str = "",
+    lo: float = -math.inf,
+    hi: float = math.inf,
+    source: str = "",
+    *,
+    kind: str = "number",
+    choices: tuple = (),
+):
     """A field of :class:`EmgProcessing` with its unit, allowed range, source and kind: "number"
     (in [lo, hi]), "band" (two numbers in [lo, hi], low below high), "per_muscle" (a table
     muscle = number in [lo, hi]), "choice" (one of ``choices``), "channels" (muscles in channel
@@ -126,11 +134,16 @@ def check_setting(f, value):
             raise ParameterError(f"emg.{name} = {value!r}: expected a file name")
         return value
     if kind == "channels":
-        ok = value is None or (isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value)) or (
-            isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()))
+        ok = (
+            value is None
+            or (isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value))
+            or (isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()))
+        )
         if not ok:
-            raise ParameterError(f"emg.{name} = {value!r}: expected a list of muscles in channel order "
-                                 f"or a table muscle = \"channel name\"")
+            raise ParameterError(
+                f"emg.{name} = {value!r}: expected a list of muscles in channel order "
+                f'or a table muscle = "channel name"'
+            )
         if value is None:
             return None
         return MappingProxyType(dict(value)) if isinstance(value, Mapping) else tuple(value)  # copies, read-only
@@ -143,28 +156,60 @@ class EmgProcessing:
     :func:`activations`, each with its unit, range, default and source (the module docstring
     gives the chain).  Every value is checked on construction; an error names the field."""
 
-    channels: object = setting(None, kind="channels",
-                               source="channel order or names; None: match the channels' names to the muscles")
-    kind: str = setting("auto", kind="choice", choices=KINDS,
-                        source="raw EMG takes the whole chain, rectified EMG the low-pass and steps 4-5, an envelope "
-                               "only steps 4-5; auto: guessed from each channel's spectrum and sign (guess_kind)")
-    sample_rate_Hz: object = setting(None, "Hz", 50.0, 100000.0, kind="optional",
-                                     source="the recording's rate, for files that do not carry one")
-    bandpass_Hz: tuple = setting((30.0, 1000.0), "Hz", 0.1, 50000.0, kind="band",
-                                 source="the band of intramuscular hooked-wire EMG (upper edge capped at 0.45 fs)")
-    envelope_lowpass_Hz: float = setting(10.0, "Hz", 0.5, 200.0,
-                                         source="posturing happens at 1-10 Hz (Titze & Hunter 2007)")
-    normalise: str = setting("max", kind="choice", choices=("max", "mvc"),
-                             source="Poletto et al. (2004) normalised each channel to its maximum")
-    mvc: dict = setting({}, "", 1e-300, 1e300, kind="per_muscle",
-                        source="maximal voluntary contraction of the envelope, in the file's units")
-    mvc_file: object = setting(None, kind="path",
-                               source="an MVC trial (an EMG file, read and processed as the recording): each "
-                                      "muscle's MVC is its envelope's maximum there; with normalise = \"mvc\"")
+    channels: object = setting(
+        None, kind="channels", source="channel order or names; None: match the channels' names to the muscles"
+    )
+    kind: str = setting(
+        "auto",
+        kind="choice",
+        choices=KINDS,
+        source="raw EMG takes the whole chain, rectified EMG the low-pass and steps 4-5, an envelope "
+        "only steps 4-5; auto: guessed from each channel's spectrum and sign (guess_kind)",
+    )
+    sample_rate_Hz: object = setting(
+        None, "Hz", 50.0, 100000.0, kind="optional", source="the recording's rate, for files that do not carry one"
+    )
+    bandpass_Hz: tuple = setting(
+        (30.0, 1000.0),
+        "Hz",
+        0.1,
+        50000.0,
+        kind="band",
+        source="the band of intramuscular hooked-wire EMG (upper edge capped at 0.45 fs)",
+    )
+    envelope_lowpass_Hz: float = setting(
+        10.0, "Hz", 0.5, 200.0, source="posturing happens at 1-10 Hz (Titze & Hunter 2007)"
+    )
+    normalise: str = setting(
+        "max",
+        kind="choice",
+        choices=("max", "mvc"),
+        source="Poletto et al. (2004) normalised each channel to its maximum",
+    )
+    mvc: dict = setting(
+        {},
+        "",
+        1e-300,
+        1e300,
+        kind="per_muscle",
+        source="maximal voluntary contraction of the envelope, in the file's units",
+    )
+    mvc_file: object = setting(
+        None,
+        kind="path",
+        source="an MVC trial (an EMG file, read and processed as the recording): each "
+        "muscle's MVC is its envelope's maximum there; with normalise = \"mvc\"",
+    )
     delay_s: dict = setting({}, "s", -0.5, 0.5, kind="per_muscle", source="electromechanical delay per muscle")
     gain: dict = setting({}, "", 0.0, 10.0, kind="per_muscle", source="gain per muscle")
-    hold: dict = setting({"IA": 0.35}, "", 0.0, 1.0, kind="per_muscle",
-                         source="muscles not recorded; IA 0.35 as Titze & Hunter (2007) held it")
+    hold: dict = setting(
+        {"IA": 0.35},
+        "",
+        0.0,
+        1.0,
+        kind="per_muscle",
+        source="muscles not recorded; IA 0.35 as Titze & Hunter (2007) held it",
+    )
     rate_Hz: float = setting(1000.0, "Hz", 100.0, 20000.0, source="rate of the activation table")
 
     def __post_init__(self):
@@ -214,8 +259,13 @@ class EmgActivation:
         return float(self.t_s[-1] - self.t_s[0])
 
 
-def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=EmgProcessing.bandpass_Hz,
-             lowpass_Hz: float = EmgProcessing.envelope_lowpass_Hz, kind: str = "raw") -> np.ndarray:
+def envelope(
+    x: np.ndarray,
+    sr_Hz: float,
+    bandpass_Hz=EmgProcessing.bandpass_Hz,
+    lowpass_Hz: float = EmgProcessing.envelope_lowpass_Hz,
+    kind: str = "raw",
+) -> np.ndarray:
     """Band-pass, rectify and low-pass one raw EMG channel (zero phase), floored at 0; with
     ``kind = "rectified"`` (rectified EMG, not smoothed) the low-pass alone."""
     from . import filters
@@ -288,14 +338,14 @@ def _kind_features(x: np.ndarray, sr_Hz: float, peak: float):
     k = max(3, int(round(KIND_WINDOW_S * sr_Hz)))
     z = []
     for s0 in starts:
-        seg = x[s0:s0 + length] / peak
+        seg = x[s0 : s0 + length] / peak
         power += np.abs(np.fft.rfft(window * (seg - seg.mean()))) ** 2
         if seg.size > k:
             c1 = np.concatenate(([0.0], np.cumsum(seg)))
             c2 = np.concatenate(([0.0], np.cumsum(seg * seg)))
             mean = (c1[k:] - c1[:-k]) / k
             spread = np.sqrt(np.maximum((c2[k:] - c2[:-k]) / k - mean * mean, 0.0))
-            mid = seg[k // 2:k // 2 + mean.size]
+            mid = seg[k // 2 : k // 2 + mean.size]
             ok = spread > 1e-9
             z.append((mid[ok] - mean[ok]) / spread[ok])
     total = power[f >= 1.0].sum()
@@ -380,8 +430,10 @@ def _ignored(rec: EmgRecording, assigned: dict, mapping, lung_channel) -> list:
         if j in used or name.lower() == lung:
             continue
         if mapping is None:
-            why = ("its name names no muscle (CT, TA, LCA, PCA, IA or their anatomical names); map it with "
-                   "[emg] channels or --channels")
+            why = (
+                "its name names no muscle (CT, TA, LCA, PCA, IA or their anatomical names); map it with "
+                "[emg] channels or --channels"
+            )
         elif isinstance(mapping, Mapping):
             why = "not named in [emg] channels"
         elif j < len(mapping):
@@ -414,14 +466,19 @@ def mvc_levels(path, processing: EmgProcessing | None = None) -> tuple:
         kinds, reasons, warnings = {m: pr.kind for m in order}, {}, []
     envs = _envelopes({m: rec.data[:, assigned[m]] for m in order if kinds[m] != "envelope"}, rec.sr_Hz,
                       pr.bandpass_Hz, pr.envelope_lowpass_Hz, kinds)  # fmt: skip
-    out, log = {}, [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"]
+    out, log = (
+        {},
+        [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"],
+    )
     log += [f"{rec.path}: {note}" for note in rec.notes]
     for m in order:
         env = envs[m] if m in envs else rec.data[:, assigned[m]]
         top = float(np.max(env))
         name = rec.channels[assigned[m]]
         if not (math.isfinite(top) and top > 0):
-            raise ParameterError(f"{rec.path}: MVC trial: channel {name!r} ({m}) has no activity (envelope maximum {top:g})")
+            raise ParameterError(
+                f"{rec.path}: MVC trial: channel {name!r} ({m}) has no activity (envelope maximum {top:g})"
+            )
         out[m] = top
         why = f" (guessed: {reasons[m]})" if m in reasons else ""
         log.append(f"{m}: MVC {top:.6g} from channel {name!r} of the MVC trial: its envelope's maximum, treated as "
@@ -476,7 +533,9 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
             f"(give [emg] hold = {{{lacking[0]} = 0.35}} or map a channel)"
         )
     n_out = max(2, int(np.floor(rec.duration_s * rate_Hz)) + 1)
-    if max_rows is not None and n_out > max_rows:  # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
+    if (
+        max_rows is not None and n_out > max_rows
+    ):  # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
         raise ParameterError(
             f"{rec.path}: too long for its activation table: {rec.duration_s:.6g} s at emg.rate_Hz = {rate_Hz:g} Hz "
             f"is {n_out} rows, over the limit of {max_rows} (MAX_ACTIVATION_ROWS: the longest run, "
@@ -530,7 +589,9 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
         a = np.interp(t_out - delay_s.get(m, 0.0), t_in, env) * gain.get(m, 1.0)
         over = a > 1.0
         if over.any():
-            log.append(f"{m}: activation above 1 for {over.mean() * 100:.1f}% of the time (max {a.max():.2f}); clipped to 1")
+            log.append(
+                f"{m}: activation above 1 for {over.mean() * 100:.1f}% of the time (max {a.max():.2f}); clipped to 1"
+            )
         act_out[m] = np.clip(a, 0.0, 1.0)
         log.append(
             f"{m} <- channel {name!r}: treated as {k}{' (guessed: ' + reasons[m] + ')' if kind == 'auto' else ''}"
@@ -553,7 +614,9 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     if lung_channel is not None:
         lower = [c.lower() for c in rec.channels]
         if lung_channel.lower() not in lower:
-            raise ParameterError(f"{rec.path}: lung pressure channel {lung_channel!r} is not in the file {shown_channels(rec.channels)}")
+            raise ParameterError(
+                f"{rec.path}: lung pressure channel {lung_channel!r} is not in the file {shown_channels(rec.channels)}"
+            )
         lung = np.interp(t_out, t_in, rec.data[:, lower.index(lung_channel.lower())])
         if np.any(lung < 0) or np.any(lung > 20000):
             raise ParameterError(f"{rec.path}: lung pressure channel {lung_channel!r} leaves the range [0, 20000] Pa")

@@ -153,7 +153,7 @@ def shown(path, limit: int = 200) -> str:
     s = str(path)
     if not s.isprintable():
         s = s.encode("unicode_escape").decode("ascii")
-    return s if len(s) <= limit else f"{s[:limit // 2]}...{s[-limit // 4:]} ({len(s)} characters)"
+    return s if len(s) <= limit else f"{s[: limit // 2]}...{s[-limit // 4 :]} ({len(s)} characters)"
 
 
 def _read_bytes(path: Path, name: str) -> bytes:
@@ -241,10 +241,15 @@ class _Cursor:
                                  "(does a 'size' count more items than the file holds?)")  # fmt: skip
         tok = self.toks[self.k]
         if tok.kind != kind:
-            found = f"the string {tok.value!r}" if tok.kind == "string" else (
-                tok.value if tok.kind == "flag" else f"the number {tok.value:g}")
-            raise ParameterError(f"{self.path}, line {tok.line}: expected {what} (a {kind}), found {found}"
-                                 + (" (does a 'size' match the items written?)" if self.k > 5 else ""))
+            found = (
+                f"the string {tok.value!r}"
+                if tok.kind == "string"
+                else (tok.value if tok.kind == "flag" else f"the number {tok.value:g}")
+            )
+            raise ParameterError(
+                f"{self.path}, line {tok.line}: expected {what} (a {kind}), found {found}"
+                + (" (does a 'size' match the items written?)" if self.k > 5 else "")
+            )
         self.k += 1
         return tok
 
@@ -263,8 +268,10 @@ class _Cursor:
             raise ParameterError(f"{self.path}, line {tok.line}: {what} = {tok.value:g}; expected a whole number >= 0")
         left = len(self.toks) - self.k
         if tok.value > left:  # each item is at least one more token
-            raise ParameterError(f"{self.path}, line {tok.line}: {what} = {tok.value:g}, but only {left} numbers "
-                                 "and strings follow (does a 'size' count more items than the file holds?)")
+            raise ParameterError(
+                f"{self.path}, line {tok.line}: {what} = {tok.value:g}, but only {left} numbers "
+                "and strings follow (does a 'size' count more items than the file holds?)"
+            )
         return int(tok.value)
 
     def flag(self, what):
@@ -305,7 +312,7 @@ def read_textgrid(path) -> TextGrid:
                              'a text TextGrid has "ooTextFile"')  # fmt: skip
     oclass = cur.string('the object class ("TextGrid")')
     if oclass != "TextGrid":
-        raise ParameterError(f"{path}, line {cur.toks[1].line}: object class {oclass!r}, not \"TextGrid\"")
+        raise ParameterError(f'{path}, line {cur.toks[1].line}: object class {oclass!r}, not "TextGrid"')
     xmin, _ = cur.time("the TextGrid's xmin")
     xmax, line = cur.time("the TextGrid's xmax")
     if not xmax > xmin:
@@ -344,8 +351,10 @@ def _read_tier(cur: _Cursor, k: int, grid):
                 raise ParameterError(f"{path}, line {lb}: {tier}, interval {j}: xmax = {b:g} s is before "
                                      f"xmin = {a:g} s")  # fmt: skip
             if a < prev - TOLERANCE_S:
-                raise ParameterError(f"{path}, line {la}: {tier}, interval {j} starts at {a:g} s, before "
-                                     f"{'the previous interval ends' if j > 1 else 'the tier starts'} ({prev:g} s)")
+                raise ParameterError(
+                    f"{path}, line {la}: {tier}, interval {j} starts at {a:g} s, before "
+                    f"{'the previous interval ends' if j > 1 else 'the tier starts'} ({prev:g} s)"
+                )
             if b > hi + TOLERANCE_S:
                 raise ParameterError(f"{path}, line {lb}: {tier}, interval {j} ends at {b:g} s, after the tier "
                                      f"({hi:g} s)")  # fmt: skip
@@ -442,8 +451,14 @@ def format_textgrid(textgrid: TextGrid) -> str:
             cls, what, items = POINT_CLASS, "points", tier.points
         else:
             raise ParameterError(f"TextGrid: tier {k} is a {type(tier).__name__}; expected IntervalTier or PointTier")
-        lines += [f"    item [{k}]:", f"        class = {_str(cls)}", f"        name = {_str(tier.name)}",
-                  f"        xmin = {_num(lo)}", f"        xmax = {_num(hi)}", f"        {what}: size = {len(items)}"]
+        lines += [
+            f"    item [{k}]:",
+            f"        class = {_str(cls)}",
+            f"        name = {_str(tier.name)}",
+            f"        xmin = {_num(lo)}",
+            f"        xmax = {_num(hi)}",
+            f"        {what}: size = {len(items)}",
+        ]
         for j, item in enumerate(items, 1):
             lines.append(f"        {what} [{j}]:")
             if cls == INTERVAL_CLASS:

@@ -36,8 +36,13 @@ def _module(path: Path, verb: str):
     return REGISTRY[ext]
 
 
-def open_bytes(path, *, sample_rate_Hz: float | None = None, max_values: int | None = MAX_EMG_VALUES,
-               max_duration_s: float | None = None) -> tuple[bytes, str]:
+def open_bytes(
+    path,
+    *,
+    sample_rate_Hz: float | None = None,
+    max_values: int | None = MAX_EMG_VALUES,
+    max_duration_s: float | None = None,
+) -> tuple[bytes, str]:
     """(the bytes of the EMG file ``path``, their SHA-256 in hex): one open, a regular file only
     (corpora.files: a device, a FIFO or a folder is refused before anything is read), of a type
     in :data:`REGISTRY` (refused by its name before it is read).  A format with a precheck
@@ -59,8 +64,13 @@ def open_bytes(path, *, sample_rate_Hz: float | None = None, max_values: int | N
     return data, hashlib.sha256(data).hexdigest()
 
 
-def read(path, *, sample_rate_Hz: float | None = None, max_values: int | None = MAX_EMG_VALUES,
-         max_duration_s: float | None = None) -> EmgRecording:
+def read(
+    path,
+    *,
+    sample_rate_Hz: float | None = None,
+    max_values: int | None = MAX_EMG_VALUES,
+    max_duration_s: float | None = None,
+) -> EmgRecording:
     """Read an EMG file by its extension (.csv, .tsv/.txt, .wav, .mat, .edf, .bdf).
 
     ``sample_rate_Hz`` is needed for CSV/TSV files without a time column and for .mat files
@@ -80,8 +90,14 @@ def read(path, *, sample_rate_Hz: float | None = None, max_values: int | None = 
     return read_bytes(path, data, sample_rate_Hz=sample_rate_Hz, max_values=max_values, max_duration_s=max_duration_s)
 
 
-def read_bytes(path, data: bytes, *, sample_rate_Hz: float | None = None, max_values: int | None = MAX_EMG_VALUES,
-               max_duration_s: float | None = None) -> EmgRecording:
+def read_bytes(
+    path,
+    data: bytes,
+    *,
+    sample_rate_Hz: float | None = None,
+    max_values: int | None = MAX_EMG_VALUES,
+    max_duration_s: float | None = None,
+) -> EmgRecording:
     """:func:`read` of the bytes ``data`` of the file ``path`` (its name: the format, and the
     messages)."""
     path = Path(path)

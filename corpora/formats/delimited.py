@@ -50,7 +50,7 @@ def _quantum(t: np.ndarray) -> float:
     big = float(np.max(np.abs(t)))
     tol = 4 * np.spacing(big) if big > 0 else 0.0
     for k in range(16):
-        q = 10.0 ** -k
+        q = 10.0**-k
         if np.max(np.abs(t / q - np.round(t / q))) * q <= tol + 1e-12 * q:
             return q
     return 0.0
@@ -157,7 +157,6 @@ def _whole_column_rate(t: np.ndarray, unit_s: float, tol: float):
     return 1.0 / (slope * unit_s), "least squares"
 
 
-
 #: bytes of a CSV/TSV file's start (the header and its first rows) from which its size is estimated
 _SAMPLE_BYTES = 1 << 20
 
@@ -190,7 +189,7 @@ def _check_delimited_size(data: bytes, path: Path, rate, limit, max_duration_s=N
         line = (raw[3:] if k == 0 and raw.startswith(b"\xef\xbb\xbf") else raw).decode("utf-8", "replace")
         pos += len(raw) + 1
         if line.strip() and not line.lstrip().startswith("#"):
-            first, body = line.rstrip("\r"), lines[k + 1:]
+            first, body = line.rstrip("\r"), lines[k + 1 :]
             break
         try:
             stated = _rate_statement(line, k + 1, path, stated)
@@ -300,7 +299,7 @@ def _fast_numeric(body, delim: str, ncol: int):
     """All data rows at once: by :mod:`corpora.numtext` when the text is plain, else by numpy's C
     parser (``numpy.loadtxt``: comment and blank lines skipped); None if anything is irregular
     (then the careful parser names the problem).  ``body``: str, or ASCII bytes."""
-    quotes = '"\'' if isinstance(body, str) else (b'"', b"'")
+    quotes = "\"'" if isinstance(body, str) else (b'"', b"'")
     if not body or body.isspace() or any(c in body for c in quotes):  # (isspace stops at the first non-space)
         return None
     from .. import numtext
@@ -340,7 +339,11 @@ def _careful_numeric(path, rows, header):
             try:
                 vals[i, j] = float(x)
             except ValueError:
-                cut = " (the last value of the last row: the file may be cut short)" if i == last and j == len(r) - 1 else ""
+                cut = (
+                    " (the last value of the last row: the file may be cut short)"
+                    if i == last and j == len(r) - 1
+                    else ""
+                )
                 raise ParameterError(f"{path}: row {i + 2}, column {header[j]!r}: {x!r} is not a number{cut}") from None
     return vals
 

@@ -31,6 +31,7 @@ from ..errors import ParameterError
 EXTENSIONS = ("edf", "bdf")
 ANNOTATIONS = ("EDF Annotations", "BDF Annotations")
 
+
 def _field(raw: bytes, path, what: str) -> str:
     try:
         return raw.decode("ascii").strip()
@@ -63,7 +64,9 @@ def _records(path, declared: int, data_bytes: int, rec_len: int) -> int:
                                  f"the header's record count is -1, unknown while recording)")  # fmt: skip
         declared = whole
     elif declared < 0:
-        raise ParameterError(f"{path}: EDF header field 'number of records' = {declared}: expected >= 1, or -1 while recording")
+        raise ParameterError(
+            f"{path}: EDF header field 'number of records' = {declared}: expected >= 1, or -1 while recording"
+        )
     elif data_bytes < declared * rec_len:
         raise ParameterError(f"{path}: truncated: the header says {declared} data records of {rec_len} bytes, "
                              f"the file holds {held}")  # fmt: skip
@@ -113,13 +116,15 @@ def read(blob: bytes, path, rate=None, max_values=None, max_duration_s=None, *, 
 
     def get(name, i):
         start = offs[name] + i * widths[name]
-        return _field(h[start:start + widths[name]], path, name)
+        return _field(h[start : start + widths[name]], path, name)
 
     labels = [get("label", i) for i in range(ns)]
     nsamp = [_int(get("nsamp", i), path, f"samples per record of {labels[i]!r}") for i in range(ns)]
     for i in range(ns):
         if nsamp[i] < 1:
-            raise ParameterError(f"{path}: EDF header field 'samples per record of {labels[i]!r}' = {nsamp[i]} must be >= 1")
+            raise ParameterError(
+                f"{path}: EDF header field 'samples per record of {labels[i]!r}' = {nsamp[i]} must be >= 1"
+            )
     width = 3 if bdf else 2
     rec_len = sum(nsamp) * width
     notes = []
@@ -140,13 +145,15 @@ def read(blob: bytes, path, rate=None, max_values=None, max_duration_s=None, *, 
     check_duration(path, n_records * top, sr, max_duration_s)
     if len(blob) < size:
         return None
-    raw = np.frombuffer(blob, dtype=np.uint8, count=n_records * rec_len, offset=header_bytes).reshape(n_records, rec_len)
+    raw = np.frombuffer(blob, dtype=np.uint8, count=n_records * rec_len, offset=header_bytes).reshape(
+        n_records, rec_len
+    )
     starts = np.concatenate([[0], np.cumsum(nsamp)]) * width
     if _field(blob[192:236], path, "reserved")[:5] in ("EDF+D", "BDF+D"):
         notes += _continuous(path, raw, labels, starts, rec_dur)
     out = []
     for i in keep:
-        seg = raw[:, starts[i]:starts[i + 1]].reshape(-1, width)
+        seg = raw[:, starts[i] : starts[i + 1]].reshape(-1, width)
         if bdf:
             v = seg[:, 0].astype(np.int32) | (seg[:, 1].astype(np.int32) << 8) | (seg[:, 2].astype(np.int32) << 16)
             v = np.where(v >= 1 << 23, v - (1 << 24), v)
@@ -196,7 +203,7 @@ def _continuous(path, raw, labels, starts, rec_dur: float) -> list:
         raise ParameterError(f"{path}: an EDF+D (discontinuous) file without an annotation channel: its records' "
                              f"onsets are unknown")  # fmt: skip
     a = ann[0]
-    onsets = [_onset(path, bytes(raw[k, starts[a]:starts[a + 1]]), k + 1, labels[a]) for k in range(raw.shape[0])]
+    onsets = [_onset(path, bytes(raw[k, starts[a] : starts[a + 1]]), k + 1, labels[a]) for k in range(raw.shape[0])]
     segments = [[0, 0]]  # [first record, last record] (from 0)
     for k in range(1, len(onsets)):
         if abs(onsets[k] - (onsets[k - 1] + rec_dur)) <= 1e-6 * max(1.0, rec_dur):
@@ -218,8 +225,16 @@ def _continuous(path, raw, labels, starts, rec_dur: float) -> list:
 _RECORD_CHOICES_S = (1.0, 0.5, 0.25, 0.2, 0.125, 0.1, 0.05, 0.04, 0.025, 0.02, 0.01, 0.005, 0.002, 0.001)
 
 
-def write(path: str | Path, data: np.ndarray, labels, sr_Hz: float, *, bdf: bool = False, units="uV",
-          record_s: float | None = None) -> None:
+def write(
+    path: str | Path,
+    data: np.ndarray,
+    labels,
+    sr_Hz: float,
+    *,
+    bdf: bool = False,
+    units="uV",
+    record_s: float | None = None,
+) -> None:
     """Write channels (n, c) as EDF (16-bit) or BDF (24-bit), each scaled to its own range.
 
     Without ``record_s``, the longest record of 1 s down to 1 ms that divides the recording into
@@ -277,13 +292,15 @@ def write(path: str | Path, data: np.ndarray, labels, sr_Hz: float, *, bdf: bool
     pmin_w = np.array([float(num(x)) for x in pmin])
     pmax_w = np.array([float(num(x)) for x in pmax])
     head += b"".join(num(dmin) for _ in labels) + b"".join(num(dmax) for _ in labels)
-    head += b"".join(f("", 80) for _ in labels) + b"".join(num(spr) for _ in labels) + b"".join(f("", 32) for _ in labels)
+    head += (
+        b"".join(f("", 80) for _ in labels) + b"".join(num(spr) for _ in labels) + b"".join(f("", 32) for _ in labels)
+    )
     dig = np.rint((data - pmin_w) * ((dmax - dmin) / (pmax_w - pmin_w)) + dmin)
     dig = np.clip(dig, dmin, dmax).astype(np.int32)
     recs = []
     for r in range(n_rec):
         for j in range(c):
-            v = dig[r * spr:(r + 1) * spr, j]
+            v = dig[r * spr : (r + 1) * spr, j]
             if bdf:
                 u = (v & 0xFFFFFF).astype(np.uint32)
                 b = np.stack([u & 0xFF, (u >> 8) & 0xFF, (u >> 16) & 0xFF], axis=1).astype(np.uint8)

@@ -25,6 +25,8 @@ from .delimited import TIME_COLUMNS, _rate_from_time, time_unit_s
 
 EXTENSIONS = ("mat",)
 RATE_VARIABLES = ("fs", "sr", "sample_rate_hz", "sample_rate", "srate", "rate", "fs_hz")
+
+
 def _mat_v73(data: bytes) -> bool:
     head = data[:128]
     return b"MATLAB 7.3" in head or head[:8] == b"\x89HDF\r\n\x1a\n"
@@ -241,7 +243,9 @@ class _Hdf5Reader:
                                  f"limit of {MAX_HDF5_CHUNK_BYTES}")  # fmt: skip
         nchunks = dsid.get_num_chunks()
         if nchunks > MAX_HDF5_CHUNKS:
-            raise ParameterError(f"{self.path}: variable {name!r} has {nchunks} HDF5 chunks, over the limit of {MAX_HDF5_CHUNKS}")
+            raise ParameterError(
+                f"{self.path}: variable {name!r} has {nchunks} HDF5 chunks, over the limit of {MAX_HDF5_CHUNKS}"
+            )
         deflate_bit = 1 << filters.index(1)
         for i in range(nchunks):
             info = dsid.get_chunk_info(i)
@@ -252,7 +256,9 @@ class _Hdf5Reader:
             try:
                 out = d.decompress(raw, chunk_bytes + 5)
             except zlib.error as exc:
-                raise ParameterError(f"{self.path}: variable {name!r}: a compressed HDF5 chunk is damaged ({exc})") from None
+                raise ParameterError(
+                    f"{self.path}: variable {name!r}: a compressed HDF5 chunk is damaged ({exc})"
+                ) from None
             if len(out) > chunk_bytes + 4:  # (fletcher32's checksum may be inside)
                 raise ParameterError(f"{self.path}: variable {name!r}: an HDF5 chunk inflates past its {chunk_bytes} bytes: "
                                      f"refused before it is read (a decompression bomb)")  # fmt: skip
@@ -315,7 +321,9 @@ def _load_mat73(path, data, max_values=None) -> dict:
         for k in top:
             d = spaces[k]
             cls = reader.attribute(k, "MATLAB_class")
-            if d.dtype == object and h5py.check_ref_dtype(d.dtype) is not None:  # a cell array: references to char datasets
+            if (
+                d.dtype == object and h5py.check_ref_dtype(d.dtype) is not None
+            ):  # a cell array: references to char datasets
                 cells = d.get_space().get_simple_extent_npoints()
                 if cells > MAX_LABEL_CELLS:  # (from its dataspace: before a reference is read)
                     raise ParameterError(f"{path}: variable {k!r} has {cells} cells, over the limit of "
@@ -363,7 +371,9 @@ def _from_mat_variables(var: dict, path, rate):
         if sr is None:  # (a stated rate is the rate: the time vector's is an estimate)
             sr = tsr
         if unit != 1.0:
-            notes.append(f"time vector {tname!r} in {'ms' if unit == 1e-3 else 'us' if unit == 1e-6 else f'{unit:g} s'}")
+            notes.append(
+                f"time vector {tname!r} in {'ms' if unit == 1e-3 else 'us' if unit == 1e-6 else f'{unit:g} s'}"
+            )
         t = t * unit
     if sr is None:
         sr = rate
@@ -416,7 +426,6 @@ def _from_mat_variables(var: dict, path, rate):
     if t is not None and t.size != cols[0].size:
         raise ParameterError(f"{path}: time vector has {t.size} samples, channels {cols[0].size}")
     return EmgRecording(np.stack(cols, axis=1), tuple(chans), float(sr), t0, str(path), notes=tuple(notes))
-
 
 
 def _matname(c: str) -> str:
@@ -487,13 +496,13 @@ def _mat5_name(body: bytes, end: str, mdtype: int) -> str | None:
             return None
         pos = 0
         for _ in range(2):  # array flags, dimensions
-            _t, n = struct.unpack(end + "II", body[pos:pos + 8])
+            _t, n = struct.unpack(end + "II", body[pos : pos + 8])
             pos += 8 + n + (-n % 8)
-        t, n = struct.unpack(end + "II", body[pos:pos + 8])
+        t, n = struct.unpack(end + "II", body[pos : pos + 8])
         if t >> 16:  # small data element: the name in the tag's second word
-            n, raw = t >> 16, body[pos + 4:pos + 4 + (t >> 16)]
+            n, raw = t >> 16, body[pos + 4 : pos + 4 + (t >> 16)]
         else:
-            raw = body[pos + 8:pos + 8 + n]
+            raw = body[pos + 8 : pos + 8 + n]
         name = raw.decode("latin-1")
         return name if len(raw) == n and name.isprintable() else None
     except (struct.error, zlib.error):
@@ -532,15 +541,15 @@ def _mat5_element(buf: bytes, pos: int, end: str):
     format too); ValueError if it does not fit."""
     if pos + 8 > len(buf):
         raise ValueError("the header is cut")
-    t, n = struct.unpack(end + "II", buf[pos:pos + 8])
+    t, n = struct.unpack(end + "II", buf[pos : pos + 8])
     if t >> 16:  # small data element: size in the upper half of the first word, data in the second
         n, t = t >> 16, t & 0xFFFF
         if n > 4:
             raise ValueError("a small data element of more than 4 bytes")
-        return t, buf[pos + 4:pos + 4 + n], pos + 8
+        return t, buf[pos + 4 : pos + 4 + n], pos + 8
     if pos + 8 + n > len(buf):
         raise ValueError(f"a header element of {n} bytes")
-    return t, buf[pos + 8:pos + 8 + n], pos + 8 + n + (-n % 8)
+    return t, buf[pos + 8 : pos + 8 + n], pos + 8 + n + (-n % 8)
 
 
 def _mat5_header(head: bytes, end: str):
@@ -597,7 +606,9 @@ def mat5_variables(data: bytes, *, max_variables: int = 100_000) -> list | None:
                     try:
                         body += d.decompress(piece, _MAT5_HEAD_BYTES - len(body))
                     except zlib.error as exc:
-                        raise ValueError(f"variable {k} (at byte {pos}): its compressed data are damaged ({exc})") from None
+                        raise ValueError(
+                            f"variable {k} (at byte {pos}): its compressed data are damaged ({exc})"
+                        ) from None
                     if d.unconsumed_tail:
                         break  # (the first 64 KiB are out)
             elif mdtype == 14:
@@ -663,7 +674,7 @@ def hdf5_cut(data: bytes) -> str | None:
         return None
     if width not in (2, 4, 8) or len(sb) < at + 3 * width:
         return None
-    base, eof = (int.from_bytes(sb[at + i * width:at + (i + 1) * width], "little") for i in fields)
+    base, eof = (int.from_bytes(sb[at + i * width : at + (i + 1) * width], "little") for i in fields)
     undefined = (1 << (8 * width)) - 1
     if eof == undefined or base == undefined:
         return None

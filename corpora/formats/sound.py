@@ -44,8 +44,6 @@ class Declared:
     present_frames: int | None
 
 
-
-
 def sound(data: bytes) -> Declared | None:
     """The length a WAV, RF64, AIFF or FLAC header declares; None if streamed or unrecognised."""
     size = len(data)
@@ -147,7 +145,7 @@ def _flac(f) -> Declared | None:
     block = f.read(4 + 34)
     if len(block) < 38 or block[0] & 0x7F != 0:  # the first metadata block must be STREAMINFO
         return None
-    total = int.from_bytes(block[4 + 10:4 + 18], "big") & ((1 << 36) - 1)
+    total = int.from_bytes(block[4 + 10 : 4 + 18], "big") & ((1 << 36) - 1)
     return Declared("FLAC", total or None, None, 0, None)
 
 
@@ -166,7 +164,7 @@ def read(blob: bytes, path: Path, rate, max_values=None, max_duration_s=None) ->
         _check_sound_size(blob, path, declared, zero, max_values, max_duration_s)
     if zero is not None:  # streamed, data size 0: libsndfile reads to the end only for 0xFFFFFFFF
         blob = bytearray(blob)
-        blob[zero:zero + 4] = b"\xff\xff\xff\xff"
+        blob[zero : zero + 4] = b"\xff\xff\xff\xff"
     try:
         data, sr = sf.read(io.BytesIO(blob), dtype="float64", always_2d=True)
     except Exception as exc:  # noqa: BLE001 -- any failure of libsndfile on this file means the file is bad

@@ -69,7 +69,11 @@ def envelopes(t):
     ct = 0.06 + sum(0.5 * hann(t, c + 0.02, 0.30) for c in t_abd)
     ta = (0.05 + sum(a * hann(t, c, 0.20) for a, c in zip(1.0 - 0.2 * ramp, t_add))
           + sum(0.35 * (1 - 0.2 * r) * plateau(t, c, d - 0.04) for c, d, r in zip(t_add, t_abd, ramp)))  # fmt: skip
-    lca = 0.1 + sum(0.7 * hann(t, c, 0.26) for c in t_add) + sum(0.1 * plateau(t, c, d - 0.04) for c, d in zip(t_add, t_abd))
+    lca = (
+        0.1
+        + sum(0.7 * hann(t, c, 0.26) for c in t_add)
+        + sum(0.1 * plateau(t, c, d - 0.04) for c, d in zip(t_add, t_abd))
+    )
     return {"PCA": pca, "CT": ct, "TA": ta, "LCA": lca}
 
 
