@@ -65,14 +65,7 @@ class IntervalTier:
     xmax_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "name", str(self.name))
-        try:
-            items = tuple((float(a), float(b), str(t)) for a, b, t in self.intervals)
-        except (TypeError, ValueError):
-            raise ParameterError(f"IntervalTier {self.name!r}: intervals must be (xmin_s, xmax_s, text) triples, "
-                                 "times in seconds") from None  # fmt: skip
-        object.__setattr__(self, "intervals", items)
-        _set_domain(self)
+        _check_tier(self, "intervals", lambda a, b, t: (float(a), float(b), str(t)), "(xmin_s, xmax_s, text) triples")
 
 
 @dataclass(frozen=True)
@@ -87,14 +80,7 @@ class PointTier:
     xmax_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "name", str(self.name))
-        try:
-            items = tuple((float(t), str(m)) for t, m in self.points)
-        except (TypeError, ValueError):
-            raise ParameterError(f"PointTier {self.name!r}: points must be (t_s, mark) pairs, "
-                                 "times in seconds") from None  # fmt: skip
-        object.__setattr__(self, "points", items)
-        _set_domain(self)
+        _check_tier(self, "points", lambda t, m: (float(t), str(m)), "(t_s, mark) pairs")
 
 
 @dataclass(frozen=True)
@@ -115,7 +101,14 @@ class TextGrid:
         return next((t for t in self.tiers if t.name == name), None)
 
 
-def _set_domain(tier):
+def _check_tier(tier, items: str, item, what: str):
+    """A tier's fields made what they must be: its name a str, each of its ``items`` made by
+    ``item`` (else ParameterError: the tier's ``items`` must be ``what``), its domain floats or None."""
+    object.__setattr__(tier, "name", str(tier.name))
+    try:
+        object.__setattr__(tier, items, tuple(item(*x) for x in getattr(tier, items)))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{type(tier).__name__} {tier.name!r}: {items} must be {what}, times in seconds") from None
     for f in ("xmin_s", "xmax_s"):
         v = getattr(tier, f)
         object.__setattr__(tier, f, None if v is None else float(v))
@@ -241,11 +234,10 @@ class _Cursor:
                                  "(does a 'size' count more items than the file holds?)")  # fmt: skip
         tok = self.toks[self.k]
         if tok.kind != kind:
-            found = (
-                f"the string {tok.value!r}"
-                if tok.kind == "string"
-                else (tok.value if tok.kind == "flag" else f"the number {tok.value:g}")
-            )
+            if tok.kind == "number":
+                found = f"the number {tok.value:g}"
+            else:
+                found = tok.value if tok.kind == "flag" else f"the string {tok.value!r}"
             raise ParameterError(
                 f"{self.path}, line {tok.line}: expected {what} (a {kind}), found {found}"
                 + (" (does a 'size' match the items written?)" if self.k > 5 else "")
@@ -301,8 +293,7 @@ def read_textgrid(path) -> TextGrid:
         fall outside the tier's domain; the message gives the file, the line and the tier.
     """
     name = shown(path)
-    path = Path(path)
-    cur = _Cursor(_tokens(_decode(_read_bytes(path, name), name), name), name)
+    cur = _Cursor(_tokens(_decode(_read_bytes(Path(path), name), name), name), name)
     path = name  # the messages below name the file as shown
     if not cur.toks:
         raise ParameterError(f"{path}: empty; not a TextGrid")
