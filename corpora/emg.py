@@ -114,11 +114,9 @@ def too_long(
         return None
     per_piece = max(1, limit * samples // values)  # samples a piece may hold
     pieces = -(-samples // per_piece)
-    what = (
-        f"{samples} samples x {columns} columns = {values} values"
-        if exact
-        else (f"{values} values in {columns} columns, the longest {samples} samples")
-    )
+    what = f"{samples} samples x {columns} columns = {values} values"
+    if not exact:
+        what = f"{values} values in {columns} columns, the longest {samples} samples"
     if sr_Hz:
         size = f"{_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({what})"
         piece = f"{_seconds(math.floor(per_piece / sr_Hz))}" if per_piece >= sr_Hz else _seconds(per_piece / sr_Hz)
@@ -133,51 +131,29 @@ def too_long(
     )
 
 
-def check_size(
-    path,
-    samples: int,
-    columns: int,
-    sr_Hz: float | None,
-    limit: int | None,
-    *,
-    estimated: str = "",
-    values: int | None = None,
-) -> None:
-    """ParameterError (the :func:`too_long` message) if the file is over ``limit`` values."""
-    msg = too_long(path, samples, columns, sr_Hz, limit, estimated=estimated, values=values)
+def check_size(path, samples: int, columns: int, sr_Hz: float | None, limit: int | None, **counted) -> None:
+    """ParameterError (the :func:`too_long` message) if the file is over ``limit`` values;
+    ``counted``: how the count was found and the values of unequal columns, as :func:`too_long`
+    takes them."""
+    msg = too_long(path, samples, columns, sr_Hz, limit, **counted)
     if msg is not None:
-        from .errors import ParameterError
-
         raise ParameterError(msg)
 
 
-def too_long_to_run(
-    path, samples: int, sr_Hz: float, max_duration_s: float | None, *, estimated: str = ""
-) -> str | None:
-    """The message refusing a recording of ``samples`` at ``sr_Hz`` that lasts longer than
-    ``max_duration_s`` (None: no limit), or None."""
+def check_duration(path, samples: int, sr_Hz: float | None, max_duration_s: float | None, *, estimated: str = ""):
+    """ParameterError if a recording of ``samples`` at ``sr_Hz`` lasts longer than
+    ``max_duration_s`` (None: no limit); ``estimated`` says how the count was found when the
+    header does not give it."""
     if max_duration_s is None or not sr_Hz or samples / sr_Hz <= max_duration_s:
-        return None
+        return
     per_piece = max(1, int(math.floor(max_duration_s * sr_Hz)))
     pieces = -(-samples // per_piece)
     est = f", estimated from {estimated}" if estimated else ""
-    return (
+    raise ParameterError(
         f"{path}: too long: {_seconds(samples / sr_Hz)} at {sr_Hz:g} Hz ({samples} samples{est}), over the limit of "
         f"{max_duration_s:g} s for one EMG file; split it into {pieces} pieces of at most "
         f"{_seconds(per_piece / sr_Hz)} ({per_piece} samples) and run each"
     )
-
-
-def check_duration(
-    path, samples: int, sr_Hz: float | None, max_duration_s: float | None, *, estimated: str = ""
-) -> None:
-    """ParameterError (the :func:`too_long_to_run` message) if the recording lasts longer than
-    ``max_duration_s``."""
-    msg = too_long_to_run(path, samples, sr_Hz, max_duration_s, estimated=estimated)
-    if msg is not None:
-        from .errors import ParameterError
-
-        raise ParameterError(msg)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -190,10 +166,6 @@ def shown_channels(channels, most: int = 12) -> str:
     if len(names) <= most:
         return repr(names)
     return repr(names[:most])[:-1] + f", ... and {len(names) - most} more]"
-
-
-def _tokens(name: str) -> set:
-    return {t.upper() for t in re.split(r"[^A-Za-z0-9]+", name) if t}
 
 
 #: words of a channel name that say nothing of the muscle: its side, the signal, units, numbering
@@ -238,15 +210,10 @@ def channel_muscles(name: str) -> set:
 
 
 def assign_channels(rec: EmgRecording, mapping=None) -> dict:
-    """{muscle: channel index}.
-
-    Without a mapping, a channel belongs to a muscle when one of the words of its name is the
-    muscle's abbreviation (case-insensitive: "PCA", "r_pca", "EMG CT", "RCT") or its name is the
-    muscle's anatomical name ("R cricothyroid", "L. thyroarytenoid", "vocalis", "right posterior
-    cricoarytenoid": :func:`channel_muscles`).  ``mapping`` is either a
-    list in channel order (``["PCA", "CT", "-", "TA"]``; "-" skips a channel) or a dict
-    ``{muscle: channel name}``.
-    """
+    """{muscle: channel index}: without a mapping, the muscle each channel's name names
+    (:func:`channel_muscles`: "PCA", "r_pca", "EMG CT", "R cricothyroid", ...); ``mapping`` is
+    either a list in channel order (``["PCA", "CT", "-", "TA"]``; "-" skips a channel) or a dict
+    ``{muscle: channel name}``."""
     out = {}
     if mapping is None:
         for j, name in enumerate(rec.channels):
