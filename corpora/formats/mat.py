@@ -21,26 +21,22 @@ import numpy as np
 from .. import _isolated
 from ..emg import EmgRecording, check_size
 from ..errors import ParameterError
-from .delimited import TIME_COLUMNS, _rate_from_time, time_unit_s
+from .delimited import TIME_COLUMNS, _time_rate, time_unit_s
 
 EXTENSIONS = ("mat",)
 RATE_VARIABLES = ("fs", "sr", "sample_rate_hz", "sample_rate", "srate", "rate", "fs_hz")
 
 
 def _mat_v73(data: bytes) -> bool:
-    head = data[:128]
-    return b"MATLAB 7.3" in head or head[:8] == b"\x89HDF\r\n\x1a\n"
+    return b"MATLAB 7.3" in data[:128] or data[:8] == _HDF5_SIGNATURE
 
 
 def read(data: bytes, path, rate, max_values=None, max_duration_s=None) -> EmgRecording:
     """The recording of a MATLAB v5 or v7.3 file's bytes ``data``, parsed in a child process
     (corpora._isolated: a library that crashes on a file crashes the child) that is sent the bytes."""
 
-    try:
-        v73 = _mat_v73(data)
-        cut = hdf5_cut(data) if v73 else mat5_cut(data)  # the readers would not say so, or not always
-    except OSError as exc:
-        raise ParameterError(f"{path}: cannot read ({exc.strerror})") from None
+    v73 = _mat_v73(data)
+    cut = hdf5_cut(data) if v73 else mat5_cut(data)  # the readers would not say so, or not always
     what = "MATLAB v7.3 (HDF5) file" if v73 else "MATLAB file"
     if cut:
         raise ParameterError(f"{path}: not a readable {what}: it is cut short: {cut}")
@@ -72,22 +68,19 @@ _MAT5_SLACK = 65536
 
 
 def _mat5_selection(path, data, variables, max_values) -> list:
-    """The names of the variables of a MAT v5 file (``variables``: mat5_variables)
-    that the reader reads, each checked from its header before any is read: numeric arrays
-    (their values counted against ``max_values``) and small char and cell arrays (channel
-    labels).  Structs, objects, sparse, logical and function handles, and char or cell arrays
-    too large for labels, are not read (a label variable of that kind is refused).  A
-    compressed variable is inflated (counted, not kept) and refused if it inflates to more than
-    its dimensions hold: a small file whose variable inflates to gigabytes is refused before it
-    is loaded."""
-    shapes, chosen, seen = [], [], set()
+    """The names of the variables of a MAT v5 file (``variables``: mat5_variables) that the
+    reader reads, each checked from its header before any is read: numeric arrays (their values
+    counted against ``max_values``) and small char and cell arrays (channel labels); structs,
+    objects, sparse, logical arrays, function handles and larger char or cell arrays are not
+    read (a label variable of that kind is refused).  A compressed variable is inflated
+    (counted, not kept) and refused if it inflates past what its dimensions hold."""
+    chosen, seen = [], set()
     for v in variables:
         if v.name in seen:
             raise ParameterError(f"{path}: variable {v.name!r} appears twice in the file")
         seen.add(v.name)
-        if v.mclass in MAT5_NUMERIC:
-            shapes.append(v.dims)
-    _check_mat_size(path, shapes, max_values)  # the values read, from the headers: before anything is inflated
+    # the values read, from the headers: before anything is inflated
+    _check_mat_size(path, [v.dims for v in variables if v.mclass in MAT5_NUMERIC], max_values)
     for v in variables:
         n = math.prod(v.dims)
         dims = "x".join(str(d) for d in v.dims)
@@ -124,13 +117,10 @@ def _load_mat5(path, data, max_values=None) -> dict:
         variables = mat5_variables(data)
     except ValueError as exc:
         raise ParameterError(f"{path}: not a readable MATLAB file ({exc})") from None
-    names = None
-    if variables is not None:
-        names = _mat5_selection(path, data, variables, max_values)
-    elif max_values is not None:
-        numeric = ("double", "single", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64")
+    names = None if variables is None else _mat5_selection(path, data, variables, max_values)
+    if variables is None and max_values is not None:
         try:
-            shapes = [s for _n, s, c in scipy.io.whosmat(io.BytesIO(data)) if c in numeric]
+            shapes = [s for _n, s, c in scipy.io.whosmat(io.BytesIO(data)) if c in MAT5_NUMERIC]
         except Exception:  # noqa: BLE001 - a damaged file: loadmat below names the problem, as it always did
             shapes = []
         _check_mat_size(path, shapes, max_values)
@@ -214,8 +204,7 @@ class _Hdf5Reader:
         reference the reader does not; nothing of its data is read."""
         h5d, h5t = self.h5py.h5d, self.h5py.h5t
         dcpl = dsid.get_create_plist()
-        layout = dcpl.get_layout()
-        if layout == h5d.VIRTUAL:
+        if dcpl.get_layout() == h5d.VIRTUAL:
             raise _hdf5_refusal(self.path, name, "is an HDF5 virtual dataset (its data are in other files)")
         if dcpl.get_external_count() > 0:
             raise _hdf5_refusal(self.path, name, "keeps its data in an external file (HDF5 external storage)")
@@ -236,8 +225,7 @@ class _Hdf5Reader:
         filters = [dcpl.get_filter(i)[0] for i in range(dcpl.get_nfilters())]
         if dcpl.get_layout() != self.h5py.h5d.CHUNKED or 1 not in filters:
             return
-        itemsize = dsid.get_type().get_size()
-        chunk_bytes = math.prod(dcpl.get_chunk()) * itemsize
+        chunk_bytes = math.prod(dcpl.get_chunk()) * dsid.get_type().get_size()
         if chunk_bytes > MAX_HDF5_CHUNK_BYTES:
             raise ParameterError(f"{self.path}: variable {name!r} has HDF5 chunks of {chunk_bytes} bytes, over the "
                                  f"limit of {MAX_HDF5_CHUNK_BYTES}")  # fmt: skip
@@ -248,13 +236,11 @@ class _Hdf5Reader:
             )
         deflate_bit = 1 << filters.index(1)
         for i in range(nchunks):
-            info = dsid.get_chunk_info(i)
-            mask, raw = dsid.read_direct_chunk(info.chunk_offset)
+            mask, raw = dsid.read_direct_chunk(dsid.get_chunk_info(i).chunk_offset)
             if mask & deflate_bit:  # this chunk was stored without deflate
                 continue
-            d = zlib.decompressobj()
             try:
-                out = d.decompress(raw, chunk_bytes + 5)
+                out = zlib.decompressobj().decompress(raw, chunk_bytes + 5)
             except zlib.error as exc:
                 raise ParameterError(
                     f"{self.path}: variable {name!r}: a compressed HDF5 chunk is damaged ({exc})"
@@ -286,12 +272,8 @@ class _Hdf5Reader:
 
     def attribute(self, name: str, attr: str):
         """A small attribute (at most 64 values) of dataset ``name``, or None."""
-        h5a = self.h5py.h5a
-        dsid = self.open(name)
-        if not h5a.exists(dsid, attr.encode()):
-            return None
-        aid = h5a.open(dsid, attr.encode())
-        if aid.get_space().get_simple_extent_npoints() > 64:
+        h5a, dsid, key = self.h5py.h5a, self.open(name), attr.encode()
+        if not h5a.exists(dsid, key) or h5a.open(dsid, key).get_space().get_simple_extent_npoints() > 64:
             return None
         return self.h5py.Dataset(dsid).attrs.get(attr)
 
@@ -311,19 +293,16 @@ def _load_mat73(path, data, max_values=None) -> dict:
         reader = _Hdf5Reader(path, f, empty)
         top = [k for k in f.keys() if reader.kinds.get(k) == "dataset"]  # (keys: the root's links, none followed)
         spaces = {k: reader.open(k) for k in top}
-        numeric = [d.shape for d in spaces.values() if d.dtype.kind in "fiu"]
         if max_values is not None:
-            _check_mat_size(path, numeric, max_values)
+            _check_mat_size(path, [d.shape for d in spaces.values() if d.dtype.kind in "fiu"], max_values)
             nbytes = sum(d.get_space().get_simple_extent_npoints() * d.get_type().get_size() for d in spaces.values())
             if nbytes > 8 * max_values:
                 raise ParameterError(f"{path}: its variables take {nbytes} bytes, over the limit of {8 * max_values} "
                                      f"({max_values} values as float64)")  # fmt: skip
-        for k in top:
-            d = spaces[k]
+        for k, d in spaces.items():
             cls = reader.attribute(k, "MATLAB_class")
-            if (
-                d.dtype == object and h5py.check_ref_dtype(d.dtype) is not None
-            ):  # a cell array: references to char datasets
+            # a cell array: references to char datasets
+            if d.dtype == object and h5py.check_ref_dtype(d.dtype) is not None:
                 cells = d.get_space().get_simple_extent_npoints()
                 if cells > MAX_LABEL_CELLS:  # (from its dataspace: before a reference is read)
                     raise ParameterError(f"{path}: variable {k!r} has {cells} cells, over the limit of "
@@ -365,18 +344,17 @@ def _from_mat_variables(var: dict, path, rate):
             break
     notes = []
     if t is not None:
-        tsr = _rate_from_time(t, path, "sample", 0, unit)
+        tsr = _time_rate(t, path, "sample", 0, unit).sr_Hz
         if sr is not None and abs(tsr - sr) > 1e-3 * sr:
             raise ParameterError(f"{path}: the time vector {tname!r} says {tsr:g} Hz but {sr:g} Hz is stated")
         if sr is None:  # (a stated rate is the rate: the time vector's is an estimate)
             sr = tsr
         if unit != 1.0:
-            notes.append(
-                f"time vector {tname!r} in {'ms' if unit == 1e-3 else 'us' if unit == 1e-6 else f'{unit:g} s'}"
-            )
+            uname = {1e-3: "ms", 1e-6: "us"}.get(unit, f"{unit:g} s")
+            notes.append(f"time vector {tname!r} in {uname}")
         t = t * unit
-    if sr is None:
-        sr = rate
+    t0 = float(t[0]) if t is not None else 0.0
+    sr = rate if sr is None else sr
     if sr is None:
         raise ParameterError(f"{path}: no sample rate: add a variable fs (Hz) or a time vector t, or give --emg-rate")
     skip = {lower.get(n) for n in RATE_VARIABLES} | {tname, None}
@@ -391,22 +369,19 @@ def _from_mat_variables(var: dict, path, rate):
             m = np.asarray(var[lower[mname]], dtype=np.float64)
             if m.ndim == 1:
                 m = m[:, None]
-            labels = None
-            for lname in ("channels", "labels", "names"):
-                if lname in lower:
-                    labels = [str(x).strip() for x in np.ravel(var[lower[lname]])]
             if m.shape[0] < m.shape[1]:
                 m = m.T
-            if labels is None:
-                labels = [f"channel {i + 1}" for i in range(m.shape[1])]
+            labels = [f"channel {i + 1}" for i in range(m.shape[1])]
+            named = [lower[n] for n in LABEL_VARIABLES if n in lower]  # the last of them names the columns
+            if named:
+                labels = [str(x).strip() for x in np.ravel(var[named[-1]])]
             if len(labels) != m.shape[1]:
                 raise ParameterError(f"{path}: {m.shape[1]} EMG columns but {len(labels)} channel labels")
-            t0 = float(t[0]) if t is not None else 0.0
             return EmgRecording(m, tuple(labels), float(sr), t0, str(path), notes=tuple(notes))
     # ... or one vector per channel
     chans, cols = [], []
     for k, v in var.items():
-        if k in skip or k.lower() in ("channels", "labels", "names"):
+        if k in skip or k.lower() in LABEL_VARIABLES:
             continue
         a = np.asarray(v)
         if a.dtype.kind not in "fiu" or a.size < 2:
@@ -422,7 +397,6 @@ def _from_mat_variables(var: dict, path, rate):
     n = {c.size for c in cols}
     if len(n) != 1:
         raise ParameterError(f"{path}: channels have different lengths {sorted(n)}")
-    t0 = float(t[0]) if t is not None else 0.0
     if t is not None and t.size != cols[0].size:
         raise ParameterError(f"{path}: time vector has {t.size} samples, channels {cols[0].size}")
     return EmgRecording(np.stack(cols, axis=1), tuple(chans), float(sr), t0, str(path), notes=tuple(notes))
@@ -433,16 +407,14 @@ def _matname(c: str) -> str:
     return n if n[:1].isalpha() else f"ch_{n}"
 
 
-def _write_mat73(path: Path, rec: EmgRecording) -> None:
-    """A MATLAB 7.3 file: HDF5 behind a 512-byte MATLAB header, one double vector per channel."""
+def _write_mat73(path: Path, variables: dict) -> None:
+    """A MATLAB 7.3 file: HDF5 behind a 512-byte MATLAB header, each of ``variables`` (name:
+    vector or number) a double row."""
     import h5py
 
     with h5py.File(path, "w", userblock_size=512) as f:
-        for j, c in enumerate(rec.channels):
-            d = f.create_dataset(_matname(c), data=rec.data[:, j][None, :])
-            d.attrs["MATLAB_class"] = np.bytes_("double")
-        d = f.create_dataset("fs", data=np.array([[rec.sr_Hz]]))
-        d.attrs["MATLAB_class"] = np.bytes_("double")
+        for name, v in variables.items():
+            f.create_dataset(name, data=np.atleast_2d(v)).attrs["MATLAB_class"] = np.bytes_("double")
     head = b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Thu Jan  1 00:00:00 1970 HDF5 schema 1.00 ."
     head = head.ljust(116) + b"\x00" * 8 + b"\x00\x02IM"
     with open(path, "r+b") as f:
@@ -452,61 +424,43 @@ def _write_mat73(path: Path, rec: EmgRecording) -> None:
 def _mat5_byte_order(head: bytes) -> str | None:
     """The struct byte order ("<" or ">") a MATLAB v5 file's 128-byte header declares by its
     endian indicator (b"IM" little-endian, b"MI" big-endian), or None for no v5 header."""
-    if len(head) < 128 or head[126:128] not in (b"IM", b"MI"):
-        return None
-    return "<" if head[126:128] == b"IM" else ">"
+    return {b"IM": "<", b"MI": ">"}.get(head[126:128]) if len(head) >= 128 else None
 
 
 def mat5_cut(data: bytes) -> str | None:
     """What is missing from a MATLAB v5 file cut short (a variable whose element runs past the
     end of the file), or None."""
-    size = len(data)
-    with io.BytesIO(data) as f:
-        end = _mat5_byte_order(f.read(128))
-        if end is None:
+    end = _mat5_byte_order(data[:128])
+    if end is None:
+        return None
+    pos = 128
+    for k in range(1, 1_000_000):
+        if pos >= len(data):
             return None
-        pos = 128
-        for k in range(1, 1_000_000):
-            if pos >= size:
-                return None
-            f.seek(pos)
-            tag = f.read(8)
-            if len(tag) < 8:
-                return f"variable {k} (at byte {pos}) is cut {len(tag)} bytes into its 8-byte tag"
-            mdtype, nbytes = struct.unpack(end + "II", tag)
-            if mdtype >> 16 or nbytes == 0:  # not a variable's element: the MAT reader reports it
-                return None
-            have = size - pos - 8
-            if nbytes > have:
-                name = _mat5_name(f.read(min(have, 4096)), end, mdtype)
-                what = f"variable {k}" + (f" ({name!r})" if name else "")
-                return f"{what} at byte {pos} declares {nbytes} bytes, {have} are present"
-            pos += 8 + nbytes
+        tag = data[pos : pos + 8]
+        if len(tag) < 8:
+            return f"variable {k} (at byte {pos}) is cut {len(tag)} bytes into its 8-byte tag"
+        mdtype, nbytes = struct.unpack(end + "II", tag)
+        if mdtype >> 16 or nbytes == 0:  # not a variable's element: the MAT reader reports it
+            return None
+        have = len(data) - pos - 8
+        if nbytes > have:
+            name = _mat5_name(tag, data[pos + 8 : pos + 8 + min(have, 4096)], end, mdtype)
+            what = f"variable {k}" + (f" ({name!r})" if name else "")
+            return f"{what} at byte {pos} declares {nbytes} bytes, {have} are present"
+        pos += 8 + nbytes
     return None
 
 
-def _mat5_name(body: bytes, end: str, mdtype: int) -> str | None:
-    """The name of a (perhaps compressed) miMATRIX element from its first bytes, if they hold it."""
+def _mat5_name(tag: bytes, body: bytes, end: str, mdtype: int) -> str | None:
+    """The name of a (perhaps compressed: ``mdtype`` 15) miMATRIX element from its ``tag`` and
+    first bytes ``body``, if they hold it (:func:`_mat5_header`)."""
     try:
-        if mdtype == 15:  # miCOMPRESSED
-            body = zlib.decompressobj().decompress(body, 4096)
-            mdtype, _n = struct.unpack(end + "II", body[:8])
-            body = body[8:]
-        if mdtype != 14:  # miMATRIX
-            return None
-        pos = 0
-        for _ in range(2):  # array flags, dimensions
-            _t, n = struct.unpack(end + "II", body[pos : pos + 8])
-            pos += 8 + n + (-n % 8)
-        t, n = struct.unpack(end + "II", body[pos : pos + 8])
-        if t >> 16:  # small data element: the name in the tag's second word
-            n, raw = t >> 16, body[pos + 4 : pos + 4 + (t >> 16)]
-        else:
-            raw = body[pos + 8 : pos + 8 + n]
-        name = raw.decode("latin-1")
-        return name if len(raw) == n and name.isprintable() else None
-    except (struct.error, zlib.error):
+        head = zlib.decompressobj().decompress(body, 4096) if mdtype == 15 else tag + body
+        name = _mat5_header(head, end)[3]
+    except (ValueError, struct.error, zlib.error):
         return None
+    return name if name.isprintable() else None
 
 
 #: MATLAB v5 array classes (the class byte of an miMATRIX element's array flags)
@@ -579,68 +533,56 @@ def mat5_variables(data: bytes, *, max_variables: int = 100_000) -> list | None:
     headers only: a compressed one is inflated no further than its first 64 KiB.  None if the
     file is not a v5 file (a v4 file; the MAT reader then reports what it finds); ValueError,
     naming the variable, if a header cannot be made out."""
-    size = len(data)
-    out = []
-    with io.BytesIO(data) as f:
-        end = _mat5_byte_order(f.read(128))
-        if end is None:
-            return None
-        pos = 128
-        while pos + 8 <= size:
-            if len(out) >= max_variables:
-                raise ValueError(f"more than {max_variables} variables")
-            f.seek(pos)
-            tag = f.read(8)
-            mdtype, nbytes = struct.unpack(end + "II", tag)
-            if mdtype == 0 and nbytes == 0:  # zero padding after the last variable: the MAT reader decides
-                break
-            k = len(out) + 1
-            if mdtype == 15:  # miCOMPRESSED: inflate the start only
-                d = zlib.decompressobj()
-                body, left = b"", nbytes
-                while len(body) < _MAT5_HEAD_BYTES and left > 0 and not d.eof:
-                    piece = f.read(min(left, 1 << 16))
-                    if not piece:
-                        break
-                    left -= len(piece)
-                    try:
-                        body += d.decompress(piece, _MAT5_HEAD_BYTES - len(body))
-                    except zlib.error as exc:
-                        raise ValueError(
-                            f"variable {k} (at byte {pos}): its compressed data are damaged ({exc})"
-                        ) from None
-                    if d.unconsumed_tail:
-                        break  # (the first 64 KiB are out)
-            elif mdtype == 14:
-                body = tag + f.read(min(nbytes, _MAT5_HEAD_BYTES))
-            else:
-                raise ValueError(f"variable {k} (at byte {pos}): element type {mdtype}, not a MATLAB array")
-            try:
-                cls, dims, cplx, name = _mat5_header(body, end)
-            except (ValueError, struct.error) as exc:
-                raise ValueError(f"variable {k} (at byte {pos}): {exc}") from None
-            out.append(Mat5Variable(k, name, cls, dims, cplx, pos, nbytes, mdtype == 15))
-            pos += 8 + nbytes
+    end = _mat5_byte_order(data[:128])
+    if end is None:
+        return None
+    out, pos = [], 128
+    while pos + 8 <= len(data):
+        if len(out) >= max_variables:
+            raise ValueError(f"more than {max_variables} variables")
+        tag = data[pos : pos + 8]
+        mdtype, nbytes = struct.unpack(end + "II", tag)
+        if mdtype == 0 and nbytes == 0:  # zero padding after the last variable: the MAT reader decides
+            break
+        k = len(out) + 1
+        if mdtype == 15:  # miCOMPRESSED: inflate the start only, 64 KiB of it at a time
+            d, body, stop = zlib.decompressobj(), b"", min(pos + 8 + nbytes, len(data))
+            for at in range(pos + 8, stop, 1 << 16):
+                if len(body) >= _MAT5_HEAD_BYTES or d.eof:
+                    break
+                try:
+                    body += d.decompress(data[at : min(at + (1 << 16), stop)], _MAT5_HEAD_BYTES - len(body))
+                except zlib.error as exc:
+                    raise ValueError(f"variable {k} (at byte {pos}): its compressed data are damaged ({exc})") from None
+                if d.unconsumed_tail:
+                    break  # (the first 64 KiB are out)
+        elif mdtype == 14:
+            body = tag + data[pos + 8 : pos + 8 + min(nbytes, _MAT5_HEAD_BYTES)]
+        else:
+            raise ValueError(f"variable {k} (at byte {pos}): element type {mdtype}, not a MATLAB array")
+        try:
+            cls, dims, cplx, name = _mat5_header(body, end)
+        except (ValueError, struct.error) as exc:
+            raise ValueError(f"variable {k} (at byte {pos}): {exc}") from None
+        out.append(Mat5Variable(k, name, cls, dims, cplx, pos, nbytes, mdtype == 15))
+        pos += 8 + nbytes
     return out
 
 
 def inflated_size(data: bytes, var: Mat5Variable, limit: int) -> int:
     """The bytes a compressed variable inflates to, counted as it is inflated, a piece at a time
     (never held), up to ``limit`` (limit + 1: more than that)."""
-    total = 0
-    with io.BytesIO(data) as f:
-        f.seek(var.offset + 8)
-        d, left = zlib.decompressobj(), var.nbytes
-        while left > 0 and not d.eof:
-            data = f.read(min(left, _INFLATE_PIECE))
-            if not data:
-                break
-            left -= len(data)
-            while data and not d.eof:
-                total += len(d.decompress(data, _INFLATE_PIECE))
-                if total > limit:
-                    return limit + 1
-                data = d.unconsumed_tail
+    total, d = 0, zlib.decompressobj()
+    stop = min(var.offset + 8 + var.nbytes, len(data))
+    for at in range(var.offset + 8, stop, _INFLATE_PIECE):
+        piece = data[at : min(at + _INFLATE_PIECE, stop)]
+        while piece and not d.eof:
+            total += len(d.decompress(piece, _INFLATE_PIECE))
+            if total > limit:
+                return limit + 1
+            piece = d.unconsumed_tail
+        if d.eof:
+            break
     return total
 
 
@@ -650,31 +592,24 @@ _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 def hdf5_cut(data: bytes) -> str | None:
     """What is missing from an HDF5 file (a MATLAB v7.3 file) shorter than its superblock
     declares, or None."""
-    size = len(data)
-    with io.BytesIO(data) as f:
-        off = 0
-        while True:  # the superblock is at 0, 512, 1024, 2048, ...
-            if off + 8 > size:
-                return None
-            f.seek(off)
-            if f.read(8) == _HDF5_SIGNATURE:
-                break
-            off = 512 if off == 0 else 2 * off
-        sb = f.read(96)
+    size, off = len(data), 0
+    while data[off : off + 8] != _HDF5_SIGNATURE:  # the superblock is at 0, 512, 1024, 2048, ...
+        if off + 8 > size:
+            return None
+        off = 512 if off == 0 else 2 * off
+    sb = data[off + 8 : off + 104]
     if not sb:
         return None
     version = sb[0]
-    if version in (0, 1):
+    if version in (0, 1):  # at `at`: the base, free-space and end-of-file addresses
         width, at = (sb[5] if len(sb) > 5 else 0), (16 if version == 0 else 20)
-        fields = (0, 2)  # base address, (free-space address,) end-of-file address
-    elif version in (2, 3):
+    elif version in (2, 3):  # at `at`: the base, superblock extension and end-of-file addresses
         width, at = (sb[1] if len(sb) > 1 else 0), 4
-        fields = (0, 2)  # base address, (superblock extension address,) end-of-file address
     else:
         return None
     if width not in (2, 4, 8) or len(sb) < at + 3 * width:
         return None
-    base, eof = (int.from_bytes(sb[at + i * width : at + (i + 1) * width], "little") for i in fields)
+    base, eof = (int.from_bytes(sb[at + i * width : at + (i + 1) * width], "little") for i in (0, 2))
     undefined = (1 << (8 * width)) - 1
     if eof == undefined or base == undefined:
         return None
@@ -686,8 +621,9 @@ def hdf5_cut(data: bytes) -> str | None:
 
 def write_recording(path: Path, rec: EmgRecording) -> None:
     """One vector per channel plus fs: MATLAB v5 (scipy.io), or v7.3 for a name ``*.v73.mat``."""
+    variables = {**{_matname(c): rec.data[:, j] for j, c in enumerate(rec.channels)}, "fs": rec.sr_Hz}
     if path.name.lower().endswith(".v73.mat"):
-        return _write_mat73(path, rec)
+        return _write_mat73(path, variables)
     import scipy.io
 
-    scipy.io.savemat(str(path), {**{_matname(c): rec.data[:, j] for j, c in enumerate(rec.channels)}, "fs": rec.sr_Hz})
+    scipy.io.savemat(str(path), variables)
