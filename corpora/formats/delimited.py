@@ -37,11 +37,8 @@ def time_unit_s(name: str) -> float | None:
         return 1.0
     if n in ("seconds", "ms", "milliseconds", "msec"):
         return TIME_UNITS_S[n]
-    m = _TIME_NAME.fullmatch(n)
-    if m is None:
-        return None
-    unit = m.group(1) or m.group(2) or "s"
-    return TIME_UNITS_S.get(unit)
+    m = _TIME_NAME.fullmatch(n)  # a unit in brackets, or after "_" or " "; none: s
+    return None if m is None else TIME_UNITS_S.get(m.group(1) or m.group(2) or "s")
 
 
 def _quantum(t: np.ndarray) -> float:
@@ -72,10 +69,8 @@ def _reproduces(t: np.ndarray, step: float, tol: float) -> bool:
 
 @dataclass(frozen=True)
 class TimeRate:
-    """A sample rate read from a time column: ``sr_Hz``, and how (``how``: "median step" where
-    the median step reproduces every time of the column, as every earlier version read it;
-    "whole column" where the least-squares rate of the whole column does, snapped to the
-    roundest rate that reproduces it; "least squares" otherwise), the median step's rate
+    """A sample rate read from a time column: ``sr_Hz``, how (``how``: "median step", "whole
+    column" or "least squares", as :func:`_time_rate` found it), the median step's rate
     ``median_Hz`` and the column's rounding ``rounding`` (in its unit)."""
 
     sr_Hz: float
@@ -84,24 +79,14 @@ class TimeRate:
     rounding: float
 
 
-def _rate_from_time(t: np.ndarray, path, where: str = "row", first: int = 2, unit_s: float = 1.0) -> float:
-    """Sample rate (Hz) from a time column in units of ``unit_s`` seconds; sample i is ``where``
-    i + first (CSV: file row i + 2).  See :func:`_time_rate`."""
-    return _time_rate(t, path, where, first, unit_s).sr_Hz
-
-
 def _time_rate(t: np.ndarray, path, where: str = "row", first: int = 2, unit_s: float = 1.0) -> TimeRate:
-    """The sample rate of a time column (its values in units of ``unit_s`` s), as a labs'
-    export writes one: rounded to a few decimals (LabChart, Excel: 4), or in full.
-
-    The column must increase, and be uniform to within its rounding: every step within 1 % of
-    the median step, or of the mean step by 1 % and twice the column's rounding (a 2048-Hz column
-    of 4 decimals steps by 0.0004 and 0.0005 s).  The rate is the median step's where that
-    reproduces every time of the column to within its rounding (so every file read before reads
-    the same); else the least-squares rate of the whole column (the slope of t against the
-    sample number), snapped to the roundest rate (whole Hz, then 1 to 9 decimals) that
-    reproduces every time to within its rounding (2048 Hz, not the 2049.18 Hz of a median step
-    of 0.000488 s); else the least-squares rate itself."""
+    """The sample rate of a time column (its values in units of ``unit_s`` s; sample i is
+    ``where`` i + ``first``), as a lab's export writes one: rounded to a few decimals (LabChart,
+    Excel: 4), or in full.  The column must increase, and be uniform to within its rounding:
+    every step within 1 % of the median step, or of the mean step by 1 % and twice the column's
+    rounding (a 2048-Hz column of 4 decimals steps by 0.0004 and 0.0005 s).  The rate is the
+    median step's where that reproduces every time of the column to within its rounding, else
+    :func:`_whole_column_rate`'s."""
     if t.size < 2:
         raise ParameterError(f"{path}: the time column needs at least 2 rows")
     if not np.all(np.isfinite(t)):
@@ -144,9 +129,7 @@ def _whole_column_rate(t: np.ndarray, unit_s: float, tol: float):
     6 decimals steps by 0.000488 s (2049.18 Hz) or 0.000489 s; one of 4 decimals by 0.0005 s; a
     long column's steps by the rounding of its large times (50 Hz over 3000 s from t = 5000 s
     gives 49.999999998909 Hz).  The whole column averages the rounding out."""
-    n = t.size
-    i = np.arange(n, dtype=np.float64)
-    ic = i - 0.5 * (n - 1)
+    ic = np.arange(t.size, dtype=np.float64) - 0.5 * (t.size - 1)
     slope = float(np.dot(ic, t - t[0]) / np.dot(ic, ic))
     if not (math.isfinite(slope) and slope > 0):
         return None, ""
@@ -168,17 +151,14 @@ def _delimiter(first: str, path: Path) -> str:
     return delim
 
 
-def _check_delimited_size(data: bytes, path: Path, rate, limit, max_duration_s=None, size=None) -> None:
-    """Refuse a CSV/TSV file of more than ``limit`` values (rows x columns) before it is read:
-    the rows estimated from the file size and the mean length of the lines in its first MiB,
-    and counted exactly (line ends, in chunks) where the estimate is within a factor of 2 of
-    the limit.  Never refuses a file smaller than 2 ``limit`` bytes (a value takes at least two:
-    a digit and a delimiter or line end); says nothing about a file it cannot make out (the
-    reader then names the problem)."""
-    if limit is None:
-        return
-    size = len(data) if size is None else size  # (data: the file's head, before the rest is read)
-    if size < 2 * limit:
+def precheck(data: bytes, size: int, path: Path, rate, limit, max_duration_s) -> None:
+    """Refuse a CSV/TSV file of ``size`` bytes (``data``: all of them, or its first ones) of more
+    than ``limit`` values (rows x columns), or longer than ``max_duration_s``, before it is read:
+    its rows estimated from ``size`` and the mean length of the lines in its first MiB, and
+    counted (its line ends, once all is read) where the estimate is within a factor of 2 of the
+    limit.  A file under 2 ``limit`` bytes is never refused (a value takes two: a digit and a
+    delimiter or line end), nor one it cannot make out (the reader then names the problem)."""
+    if limit is None or size < 2 * limit:
         return
     head = data[:_SAMPLE_BYTES]
     lines = head.split(b"\n")
@@ -223,15 +203,10 @@ def _check_delimited_size(data: bytes, path: Path, rate, limit, max_duration_s=N
     check_duration(path, rows, sr, max_duration_s, estimated=estimated)
 
 
-def precheck(head: bytes, size: int, path: Path, rate, max_values, max_duration_s) -> None:
-    """The size refusal from the file's first bytes and its size, before the rest is read."""
-    _check_delimited_size(head, path, rate, max_values, max_duration_s, size=size)
-
-
 def read(data: bytes, path: Path, rate, max_values=None, max_duration_s=None) -> EmgRecording:
     """The recording of a CSV/TSV file's bytes ``data``: a header row naming the channels, a
     time column or a stated rate, one row per sample."""
-    _check_delimited_size(data, path, rate, max_values, max_duration_s)
+    precheck(data, len(data), path, rate, max_values, max_duration_s)
     raw = data.removeprefix(codecs.BOM_UTF8)
     if raw.isascii() and b"\r" not in raw:  # the text is its bytes: no decoding (nor encoding for the parser)
         text, nl_ = raw, b"\n"
@@ -243,17 +218,13 @@ def read(data: bytes, path: Path, rate, max_values=None, max_duration_s=None) ->
         nl_ = "\n"
     del raw
     # the header is the first line that is neither blank nor a comment; the data follow it
-    pos = 0
-    first = None
+    pos, lineno, first = 0, 0, None
     stated = None  # a "# sample_rate_Hz = ..." line before the header: (rate, its line number)
-    lineno = 0
     while pos < len(text):
-        nl = text.find(nl_, pos)
-        end = len(text) if nl < 0 else nl
-        line = text[pos:end]
-        pos = end + 1
+        end = text.find(nl_, pos)
+        end = len(text) if end < 0 else end
+        line, pos = _as_str(text[pos:end]), end + 1  # (str's whitespace: bytes' has no \x1c-\x1f)
         lineno += 1
-        line = _as_str(line)  # (str's whitespace: bytes' has no \x1c-\x1f)
         if line.strip() and not line.lstrip().startswith("#"):
             first = line
             break
@@ -274,13 +245,12 @@ def read(data: bytes, path: Path, rate, max_values=None, max_duration_s=None) ->
 
     if all(is_number(h) for h in header if h):
         raise ParameterError(f"{path}: the first row must name the channels (e.g. time,PCA,CT,TA,LCA)")
-    if len(set(h.lower() for h in header)) != len(header):
-        first = {}
-        for j, h in enumerate(header):
-            if first.setdefault(h.lower(), j) != j:
-                break
-        raise ParameterError(f"{path}: duplicate column names in the header: {header[first[h.lower()]]!r} "
-                             f"(column {first[h.lower()] + 1}) and {h!r} (column {j + 1})")  # fmt: skip
+    seen = {}  # name -> its first column
+    j = next((j for j, h in enumerate(header) if seen.setdefault(h.lower(), j) != j), None)
+    if j is not None:
+        i = seen[header[j].lower()]
+        raise ParameterError(f"{path}: duplicate column names in the header: {header[i]!r} (column {i + 1}) and "
+                             f"{header[j]!r} (column {j + 1})")  # fmt: skip
     vals = _fast_numeric(body, delim, len(header))
     if vals is None:  # not a clean numeric table: the careful parser finds and names the problem
         body = _as_str(body)
@@ -339,11 +309,8 @@ def _careful_numeric(path, rows, header):
             try:
                 vals[i, j] = float(x)
             except ValueError:
-                cut = (
-                    " (the last value of the last row: the file may be cut short)"
-                    if i == last and j == len(r) - 1
-                    else ""
-                )
+                at_end = i == last and j == len(r) - 1
+                cut = " (the last value of the last row: the file may be cut short)" if at_end else ""
                 raise ParameterError(f"{path}: row {i + 2}, column {header[j]!r}: {x!r} is not a number{cut}") from None
     return vals
 
@@ -405,19 +372,13 @@ def _delimited_recording(path, vals, header, rate, stated=None):
                              f"give {tr.median_Hz:.6g} Hz)")  # fmt: skip
         if unit != 1.0:
             notes.append(f"time column {name!r} in {uname}")
-        if rate is not None and abs(rate - sr) > 1e-6 * sr:
-            raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but {what} {sr:g} Hz")
         t0 = float(vals[0, j]) * unit
-        for k, _u in times[1:]:
-            notes.append(f"column {header[k]!r}: a second time column, not a channel; ignored")
+        notes += [f"column {header[k]!r}: a second time column, not a channel; ignored" for k, _u in times[1:]]
         drop = {k for k, _u in times}
         keep = [k for k in range(len(header)) if k not in drop]
     else:
         if stated is not None:
-            if rate is not None and abs(rate - stated[0]) > 1e-6 * stated[0]:
-                raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but line {stated[1]} states "
-                                     f"{stated[0]:g} Hz")  # fmt: skip
-            sr = stated[0]
+            sr, what = stated[0], f"line {stated[1]} states"
             notes.append(f"sample rate {sr:g} Hz as line {stated[1]} states (no time column: starting at 0 s)")
         elif rate is None:
             raise ParameterError(
@@ -425,8 +386,10 @@ def _delimited_recording(path, vals, header, rate, stated=None):
                 f"give the sample rate (--emg-rate HZ or [emg] sample_rate_Hz)"
             )
         else:
-            sr = float(rate)
+            sr, what = float(rate), "it is"  # (the rate given: the check below holds)
         t0, keep = 0.0, list(range(len(header)))
+    if rate is not None and abs(rate - sr) > 1e-6 * sr:
+        raise ParameterError(f"{path}: a sample rate of {rate} Hz was given but {what} {sr:g} Hz")
     if not keep:
         raise ParameterError(f"{path}: only a time column, no channels")
     return EmgRecording(vals[:, keep], tuple(header[k] for k in keep), float(sr), t0, str(path), notes=tuple(notes))
