@@ -46,42 +46,38 @@ class Declared:
 
 def sound(data: bytes) -> Declared | None:
     """The length a WAV, RF64, AIFF or FLAC header declares; None if streamed or unrecognised."""
-    size = len(data)
-    with io.BytesIO(data) as f:
-        head = f.read(12)
-        if len(head) < 12:
-            return None
-        if head[:4] in (b"RIFF", b"RIFX", b"RF64") and head[8:12] == b"WAVE":
-            return _riff(f, head, size)
-        if head[:4] == b"FORM" and head[8:12] in (b"AIFF", b"AIFC"):
-            return _aiff(f, head, size)
-        if head[:4] == b"fLaC":
-            return _flac(f)
+    head = data[:12]
+    if len(head) < 12:
+        return None
+    if head[:4] in (b"RIFF", b"RIFX", b"RF64") and head[8:12] == b"WAVE":
+        return _riff(data, head)
+    if head[:4] == b"FORM" and head[8:12] in (b"AIFF", b"AIFC"):
+        return _aiff(data, head)
+    if head[:4] == b"fLaC":
+        return _flac(data)
     return None
 
 
-def _iff_chunks(f, size: int, end: str):
-    """(offset, id, declared size) of each chunk of an IFF-style file (RIFF/RIFX/RF64, AIFF/AIFC:
-    ``end`` the byte order) after its 12-byte header, in file order, as long as a whole chunk header fits in the file's ``size`` bytes (at
-    most _MAX_CHUNKS); the file is left positioned just after the chunk's 8-byte header."""
+def _iff_chunks(data: bytes, end: str):
+    """(offset, id, declared size) of each chunk of an IFF-style file's bytes ``data``
+    (RIFF/RIFX/RF64, AIFF/AIFC: ``end`` the byte order) after its 12-byte header, in file order,
+    as long as a whole chunk header fits (at most _MAX_CHUNKS)."""
     pos = 12
     for _ in range(_MAX_CHUNKS):
-        if pos + 8 > size:
+        if pos + 8 > len(data):
             return
-        f.seek(pos)
-        ch = f.read(8)
-        csize = struct.unpack(end + "I", ch[4:8])[0]
-        yield pos, ch[:4], csize
+        csize = struct.unpack(end + "I", data[pos + 4 : pos + 8])[0]
+        yield pos, data[pos : pos + 4], csize
         pos += 8 + csize + (csize & 1)
 
 
-def _riff(f, head: bytes, size: int) -> Declared | None:
+def _riff(data: bytes, head: bytes) -> Declared | None:
     end = ">" if head[:4] == b"RIFX" else "<"
     rf64 = head[:4] == b"RF64"
     if not rf64 and struct.unpack(end + "I", head[4:8])[0] in STREAMED:
         return None
     fmt = fact = ds64_data = None
-    for pos, cid, csize in _iff_chunks(f, size, end):
+    for pos, cid, csize in _iff_chunks(data, end):
         body = pos + 8
         if cid == b"data":
             if rf64 and csize == 0xFFFFFFFF:
@@ -89,68 +85,61 @@ def _riff(f, head: bytes, size: int) -> Declared | None:
             if csize is None or csize in STREAMED or fmt is None:
                 return None
             tag, block = fmt
-            present = max(0, size - body)
+            present = max(0, len(data) - body)
             missing = max(0, csize - present)
             if tag in _FIXED_FRAME_TAGS and block > 0:
                 return Declared("RF64" if rf64 else "WAV", csize // block, csize, missing, min(present, csize) // block)
             return Declared("RF64" if rf64 else "WAV", fact, csize, missing, None)
         if cid in (b"fmt ", b"fact", b"ds64"):
-            data = f.read(min(csize, 64))
-            if cid == b"fmt " and len(data) >= 16:
-                tag, _channels, _rate, _byte_rate, block = struct.unpack(end + "HHIIH", data[:14])
-                if tag == 0xFFFE and len(data) >= 26:  # WAVE_FORMAT_EXTENSIBLE: the sub-format's tag
-                    tag = struct.unpack(end + "H", data[24:26])[0]
+            chunk = data[body : body + min(csize, 64)]
+            if cid == b"fmt " and len(chunk) >= 16:
+                tag, _channels, _rate, _byte_rate, block = struct.unpack(end + "HHIIH", chunk[:14])
+                if tag == 0xFFFE and len(chunk) >= 26:  # WAVE_FORMAT_EXTENSIBLE: the sub-format's tag
+                    tag = struct.unpack(end + "H", chunk[24:26])[0]
                 fmt = (tag, block)
-            elif cid == b"fact" and len(data) >= 4:
-                fact = struct.unpack(end + "I", data[:4])[0]
-            elif cid == b"ds64" and len(data) >= 16:
-                ds64_data = struct.unpack("<Q", data[8:16])[0]
+            elif cid == b"fact" and len(chunk) >= 4:
+                fact = struct.unpack(end + "I", chunk[:4])[0]
+            elif cid == b"ds64" and len(chunk) >= 16:
+                ds64_data = struct.unpack("<Q", chunk[8:16])[0]
     return None
 
 
 def zero_data_size(data: bytes) -> int | None:
     """The offset of a RIFF/RIFX WAV's data chunk size field if it is 0 (a streamed recording;
     libsndfile would read no samples from it), else None."""
-    size = len(data)
-    with io.BytesIO(data) as f:
-        head = f.read(12)
-        if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE":
-            return None
-        for pos, cid, csize in _iff_chunks(f, size, ">" if head[:4] == b"RIFX" else "<"):
-            if cid == b"data":
-                return pos + 4 if csize == 0 else None
+    head = data[:12]
+    if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE":
+        return None
+    for pos, cid, csize in _iff_chunks(data, ">" if head[:4] == b"RIFX" else "<"):
+        if cid == b"data":
+            return pos + 4 if csize == 0 else None
     return None
 
 
-def _aiff(f, head: bytes, size: int) -> Declared | None:
+def _aiff(data: bytes, head: bytes) -> Declared | None:
     if struct.unpack(">I", head[4:8])[0] in STREAMED:
         return None
     frames = data_bytes = None
     missing = 0
-    for pos, cid, csize in _iff_chunks(f, size, ">"):
+    for pos, cid, csize in _iff_chunks(data, ">"):
         if cid == b"COMM":
-            data = f.read(8)
-            if len(data) >= 6:
-                frames = struct.unpack(">I", data[2:6])[0]
+            comm = data[pos + 8 : pos + 16]
+            if len(comm) >= 6:
+                frames = struct.unpack(">I", comm[2:6])[0]
         elif cid == b"SSND" and csize >= 8:
             data_bytes = csize - 8
-            missing = max(0, pos + 8 + csize - size)
+            missing = max(0, pos + 8 + csize - len(data))
     if frames is None:
         return None
     return Declared("AIFF", frames, data_bytes, missing, None)
 
 
-def _flac(f) -> Declared | None:
-    f.seek(4)
-    block = f.read(4 + 34)
+def _flac(data: bytes) -> Declared | None:
+    block = data[4 : 4 + 4 + 34]
     if len(block) < 38 or block[0] & 0x7F != 0:  # the first metadata block must be STREAMINFO
         return None
     total = int.from_bytes(block[4 + 10 : 4 + 18], "big") & ((1 << 36) - 1)
     return Declared("FLAC", total or None, None, 0, None)
-
-
-# ----------------------------------------------------------------------------------------------
-# MATLAB
 
 
 def read(blob: bytes, path: Path, rate, max_values=None, max_duration_s=None) -> EmgRecording:
