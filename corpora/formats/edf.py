@@ -20,6 +20,7 @@ long and the refusals must name the field.
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -109,10 +110,10 @@ def read(blob: bytes, path, rate=None, max_values=None, max_duration_s=None, *, 
     if len(blob) < header_bytes:  # (a head shorter than the header: checked once all is read)
         return None
     h = blob[256:header_bytes]
-    offs = {"label": 0, "transducer": 16 * ns, "dim": 96 * ns, "pmin": 104 * ns, "pmax": 112 * ns,
-            "dmin": 120 * ns, "dmax": 128 * ns, "prefilter": 136 * ns, "nsamp": 216 * ns}  # fmt: skip
+    # the signals' header fields, each for every signal before the next: their widths (bytes)
     widths = {"label": 16, "transducer": 80, "dim": 8, "pmin": 8, "pmax": 8, "dmin": 8, "dmax": 8,
               "prefilter": 80, "nsamp": 8}  # fmt: skip
+    offs = dict(zip(widths, (ns * a for a in itertools.accumulate(widths.values(), initial=0))))
 
     def get(name, i):
         start = offs[name] + i * widths[name]
@@ -120,11 +121,9 @@ def read(blob: bytes, path, rate=None, max_values=None, max_duration_s=None, *, 
 
     labels = [get("label", i) for i in range(ns)]
     nsamp = [_int(get("nsamp", i), path, f"samples per record of {labels[i]!r}") for i in range(ns)]
-    for i in range(ns):
-        if nsamp[i] < 1:
-            raise ParameterError(
-                f"{path}: EDF header field 'samples per record of {labels[i]!r}' = {nsamp[i]} must be >= 1"
-            )
+    for label, k in zip(labels, nsamp):
+        if k < 1:
+            raise ParameterError(f"{path}: EDF header field 'samples per record of {label!r}' = {k} must be >= 1")
     width = 3 if bdf else 2
     rec_len = sum(nsamp) * width
     notes = []
@@ -266,10 +265,7 @@ def write(
     pmin, pmax = pmin - margin, pmax + margin
 
     def f(s, w):
-        s = str(s)
-        if len(s) > w:
-            s = s[:w]
-        return s.ljust(w).encode("ascii")
+        return str(s)[:w].ljust(w).encode("ascii")
 
     def num(x, w=8):
         if float(x).is_integer() and len(str(int(x))) <= w:
@@ -296,18 +292,14 @@ def write(
         b"".join(f("", 80) for _ in labels) + b"".join(num(spr) for _ in labels) + b"".join(f("", 32) for _ in labels)
     )
     dig = np.rint((data - pmin_w) * ((dmax - dmin) / (pmax_w - pmin_w)) + dmin)
-    dig = np.clip(dig, dmin, dmax).astype(np.int32)
-    recs = []
-    for r in range(n_rec):
-        for j in range(c):
-            v = dig[r * spr : (r + 1) * spr, j]
-            if bdf:
-                u = (v & 0xFFFFFF).astype(np.uint32)
-                b = np.stack([u & 0xFF, (u >> 8) & 0xFF, (u >> 16) & 0xFF], axis=1).astype(np.uint8)
-                recs.append(b.tobytes())
-            else:
-                recs.append(v.astype("<i2").tobytes())
-    Path(path).write_bytes(head + b"".join(recs))
+    # record by record, in each the samples of one channel after another
+    dig = np.clip(dig, dmin, dmax).astype(np.int32).reshape(n_rec, spr, c).transpose(0, 2, 1)
+    if bdf:
+        u = (dig & 0xFFFFFF).astype(np.uint32)
+        samples = np.stack([u & 0xFF, (u >> 8) & 0xFF, (u >> 16) & 0xFF], axis=-1).astype(np.uint8).tobytes()
+    else:
+        samples = dig.astype("<i2").tobytes()
+    Path(path).write_bytes(head + samples)
 
 
 def write_recording(path: Path, rec: EmgRecording) -> None:
