@@ -75,16 +75,10 @@ def setting(
     muscle = number in [lo, hi]), "choice" (one of ``choices``), "channels" (muscles in channel
     order, or a table muscle = channel name), "optional" (a number in [lo, hi], or None) or "path"
     (a file's name, or None)."""
-    factory = (lambda: dict(default)) if isinstance(default, dict) else None
     meta = {"unit": unit, "range": (lo, hi), "source": source, "kind": kind, "choices": choices}
-    if factory is not None:
-        return field(default_factory=factory, metadata=meta)
+    if isinstance(default, dict):
+        return field(default_factory=lambda: dict(default), metadata=meta)
     return field(default=default, metadata=meta)
-
-
-def _bad(name, value, unit, lo, hi):
-    u = f" {unit}" if unit else ""
-    return ParameterError(f"emg.{name} = {value!r}{u} is outside the allowed range [{lo:g}, {hi:g}]{u}")
 
 
 def _number(name, value, unit, lo, hi):
@@ -92,7 +86,8 @@ def _number(name, value, unit, lo, hi):
         raise ParameterError(f"emg.{name} = {value!r}: expected a number{' (' + unit + ')' if unit else ''}")
     x = float(value)
     if not math.isfinite(x) or not lo <= x <= hi:
-        raise _bad(name, value, unit, lo, hi)
+        u = f" {unit}" if unit else ""
+        raise ParameterError(f"emg.{name} = {value!r}{u} is outside the allowed range [{lo:g}, {hi:g}]{u}")
     return x
 
 
@@ -134,19 +129,15 @@ def check_setting(f, value):
             raise ParameterError(f"emg.{name} = {value!r}: expected a file name")
         return value
     if kind == "channels":
-        ok = (
-            value is None
-            or (isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value))
-            or (isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()))
-        )
-        if not ok:
-            raise ParameterError(
-                f"emg.{name} = {value!r}: expected a list of muscles in channel order "
-                f'or a table muscle = "channel name"'
-            )
         if value is None:
             return None
-        return MappingProxyType(dict(value)) if isinstance(value, Mapping) else tuple(value)  # copies, read-only
+        if isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value):
+            return tuple(value)
+        if isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()):
+            return MappingProxyType(dict(value))  # a copy, read-only
+        raise ParameterError(
+            f'emg.{name} = {value!r}: expected a list of muscles in channel order or a table muscle = "channel name"'
+        )
     raise AssertionError(kind)
 
 
@@ -229,13 +220,12 @@ class EmgProcessing:
 
     def to_table(self) -> dict:
         """Every setting, as a config's [emg] table records it (None settings left out)."""
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
-        return out
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {
+            k: list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
+            for k, v in values.items()
+            if v is not None
+        }
 
 
 @dataclass
@@ -282,17 +272,24 @@ def envelope(
                 sos = filters.butter_sos(4, [lo, hi], "bandpass", sr_Hz)
                 y = filters.sosfiltfilt(sos, y, padlen=padlen)
             y = np.abs(y)
-        lp = min(lowpass_Hz, 0.45 * sr_Hz)
-        sos = filters.butter_sos(2, lp, "lowpass", sr_Hz)
+        sos = filters.butter_sos(2, min(lowpass_Hz, 0.45 * sr_Hz), "lowpass", sr_Hz)
         y = filters.sosfiltfilt(sos, y, padlen=padlen)
     return np.maximum(y, 0.0)
 
 
-def _envelopes(channels: dict, sr_Hz: float, bandpass_Hz, lowpass_Hz, kinds=None) -> dict:
-    """{muscle: :func:`envelope`} of raw (or, as ``kinds`` says, rectified) channels {muscle:
-    samples}, in order."""
-    kinds = kinds or {}
-    return {m: envelope(x, sr_Hz, bandpass_Hz, lowpass_Hz, kinds.get(m, "raw")) for m, x in channels.items()}
+def _channel_envelopes(rec: EmgRecording, assigned: dict, muscles, pr: EmgProcessing) -> tuple:
+    """({muscle: kind}, {muscle: reason}, [warning lines], {muscle: envelope}) of ``muscles``'
+    channels, in order: each of ``pr``'s kind (or guessed: :func:`_guess_kinds`), a raw or
+    rectified one through :func:`envelope` with ``pr``'s filters, an envelope as it is."""
+    if pr.kind == "auto":
+        kinds, reasons, warnings = _guess_kinds(rec, assigned, muscles)
+    else:
+        kinds, reasons, warnings = {m: pr.kind for m in muscles}, {}, []
+    envs = {}
+    for m in muscles:
+        x, k = rec.data[:, assigned[m]], kinds[m]
+        envs[m] = x if k == "envelope" else envelope(x, rec.sr_Hz, pr.bandpass_Hz, pr.envelope_lowpass_Hz, k)
+    return kinds, reasons, warnings, envs
 
 
 #: the kind guess (guess_kind), from each channel's spectrum and sign.  The thresholds were set on
@@ -460,20 +457,12 @@ def mvc_levels(path, processing: EmgProcessing | None = None) -> tuple:
         if x.max() == x.min():
             raise ParameterError(f"{rec.path}: MVC trial: channel {rec.channels[assigned[m]]!r} ({m}) is constant "
                                  f"({x[0]!r}): no EMG in it")  # fmt: skip
-    if pr.kind == "auto":
-        kinds, reasons, warnings = _guess_kinds(rec, assigned, order)
-    else:
-        kinds, reasons, warnings = {m: pr.kind for m in order}, {}, []
-    envs = _envelopes({m: rec.data[:, assigned[m]] for m in order if kinds[m] != "envelope"}, rec.sr_Hz,
-                      pr.bandpass_Hz, pr.envelope_lowpass_Hz, kinds)  # fmt: skip
-    out, log = (
-        {},
-        [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"],
-    )
+    kinds, reasons, warnings, envs = _channel_envelopes(rec, assigned, order, pr)
+    out = {}
+    log = [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"]
     log += [f"{rec.path}: {note}" for note in rec.notes]
     for m in order:
-        env = envs[m] if m in envs else rec.data[:, assigned[m]]
-        top = float(np.max(env))
+        top = float(np.max(envs[m]))
         name = rec.channels[assigned[m]]
         if not (math.isfinite(top) and top > 0):
             raise ParameterError(
@@ -505,8 +494,7 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     elif settings or mapping is not None:
         raise ParameterError("activations: give an EmgProcessing or settings by name, not both")
     pr = processing
-    mapping, kind, normalise = pr.channels, pr.kind, pr.normalise
-    bandpass_Hz, envelope_lowpass_Hz, rate_Hz = pr.bandpass_Hz, pr.envelope_lowpass_Hz, pr.rate_Hz
+    mapping, kind, normalise, rate_Hz = pr.channels, pr.kind, pr.normalise, pr.rate_Hz
     mvc, delay_s, gain, hold = dict(pr.mvc), pr.delay_s, pr.gain, pr.hold
     assigned = assign_channels(rec, mapping)
     mvc_log = []
@@ -533,9 +521,8 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
             f"(give [emg] hold = {{{lacking[0]} = 0.35}} or map a channel)"
         )
     n_out = max(2, int(np.floor(rec.duration_s * rate_Hz)) + 1)
-    if (
-        max_rows is not None and n_out > max_rows
-    ):  # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
+    # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
+    if max_rows is not None and n_out > max_rows:
         raise ParameterError(
             f"{rec.path}: too long for its activation table: {rec.duration_s:.6g} s at emg.rate_Hz = {rate_Hz:g} Hz "
             f"is {n_out} rows, over the limit of {max_rows} (MAX_ACTIVATION_ROWS: the longest run, "
@@ -555,20 +542,14 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     # stops as it did channel by channel: the same first error
     names = [m for m, _ in order]
     upto = names[: names.index(constant[0])] if constant else names
-    if kind == "auto":
-        kinds, reasons, kind_warnings = _guess_kinds(rec, assigned, upto)
-    else:
-        kinds, reasons, kind_warnings = {m: kind for m in upto}, {}, []
-    filtered = _envelopes({m: rec.data[:, assigned[m]] for m in upto if kinds[m] != "envelope"}, rec.sr_Hz,
-                          bandpass_Hz, envelope_lowpass_Hz, kinds)  # fmt: skip
-    warnings = list(kind_warnings)
+    kinds, reasons, warnings, filtered = _channel_envelopes(rec, assigned, upto, pr)
     for m, j in order:
         x = rec.data[:, j]
         name = rec.channels[j]
         if m in constant:
             raise ParameterError(f"{rec.path}: channel {name!r} ({m}) is constant ({x[0]!r}): no EMG in it")
         k = kinds[m]
-        env = filtered[m] if k != "envelope" else np.asarray(x, dtype=np.float64)
+        env = filtered[m]
         if not np.isfinite(env).all():
             peak = float(np.max(np.abs(x)))
             raise ParameterError(f"{rec.path}: channel {name!r} ({m}): its values (up to {peak:.3g} in magnitude) overflow "
@@ -605,10 +586,9 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
                                 f"or above {NEAR_MAX:g} for {near:.3f} s in all (at most {NEAR_MAX_S:g} s expected): near "
                                 f"full force, which speech seldom takes; give an MVC trial ([emg] normalise = \"mvc\", "
                                 f"mvc_file = ...) or a gain below 1 ([emg] gain = {{{m} = ...}}; docs/emg.md)")  # fmt: skip
-    held = {}
+    held = {m: hold[m] for m in not_recorded}
     for m in not_recorded:
         act_out[m] = np.full(n_out, hold[m])
-        held[m] = hold[m]
         log.append(f"{m}: not recorded, held at {hold[m]:g}")
     lung = None
     if lung_channel is not None:
