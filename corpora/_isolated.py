@@ -1,29 +1,23 @@
 """Run a third-party file parser in a child process, so that a crash in its C code on a
-malformed file becomes an error message instead of killing the caller.
+malformed file becomes an error message instead of killing the caller (scipy's MAT-file reader
+segfaults on some corrupted .mat files, found by tests/test_properties.py; HDF5 can too).
 
-scipy's MAT-file reader segfaults on some corrupted .mat files (found by the property tests in
-tests/test_properties.py); HDF5 is known to do the same.  The child is a fresh interpreter
-started with :mod:`subprocess` (``python -I -c BOOT``), not a :mod:`multiprocessing` child:
-
-* a daemonic process may not have multiprocessing children ("daemonic processes are not allowed
-  to have children"), and every Dask worker is one, so a MAT file failed every run of
-  ``synth sweep`` and ``synth fit --emg`` (issue 36); a daemonic process may start a
-  subprocess, which is no multiprocessing child;
-* a multiprocessing "spawn" child imports the caller's ``__main__`` file again: a script without
-  the ``if __name__ == "__main__":`` guard that read a MAT file ran itself a second time; the
-  child here imports nothing of the caller but the reader's own module;
-* it is never forked, so the caller's threads (a Dask worker's) cannot leave it a held lock.
+The child is a fresh interpreter (``python -I -c BOOT``, by :mod:`subprocess`), not a
+:mod:`multiprocessing` child: a daemonic process (every Dask worker is one) may start a
+subprocess but no multiprocessing child (issue 36); a "spawn" child would import the caller's
+``__main__`` file again (a script without the ``if __name__ == "__main__":`` guard would run
+twice); and a child that is never forked cannot inherit a lock held by the caller's threads.
 
 The request (the caller's import path, then the reader, a module-level function pickled by its
-name, with the file and its arguments) goes to the child's stdin, the answer (plain numpy arrays, or the reader's one-line error) comes back
-pickled on a descriptor of its own; whatever the C libraries print goes to the child's stderr,
-which is discarded (the caller's messages stay one line).  The child inherits the environment
-and the working folder, and is killed after :data:`TIMEOUT_S`.
+name, with the file and its arguments) goes to the child's stdin; the answer (plain numpy
+arrays, or the reader's one-line error) comes back pickled on a descriptor of its own; whatever
+the C libraries print goes to the child's stderr, which is discarded (the caller's messages
+stay one line).  The child inherits the environment and the working folder, and is killed
+after :data:`TIMEOUT_S`.
 
 Where no child can be had (``sys.executable`` unknown, as in an embedded interpreter; the
 operating system refuses the process; or the child cannot import this package), the reader runs
-in the calling process instead: the same values, without the crash isolation.  That choice is
-made per call and leaves nothing behind.
+in the calling process instead, per call: the same values, without the crash isolation.
 """
 
 from __future__ import annotations
@@ -113,8 +107,5 @@ def call(fn, path, what: str, *args):
         return value
     if status == "refused":
         raise ParameterError(value)
-    if status == "timeout":
-        raise ParameterError(f"{path}: not a readable {what} (the reader did not finish in {TIMEOUT_S:g} s)")
-    if status == "crash":
-        raise ParameterError(f"{path}: not a readable {what} (its reader crashed on it)")
-    raise ParameterError(f"{path}: not a readable {what} ({value})")
+    why = {"timeout": f"the reader did not finish in {TIMEOUT_S:g} s", "crash": "its reader crashed on it"}
+    raise ParameterError(f"{path}: not a readable {what} ({why.get(status, value)})")
