@@ -157,15 +157,9 @@ def find_peaks(x, *, distance: float = 1, height: float | None = None) -> np.nda
     if d > 1 and peaks.size > 1:
         keep = np.ones(peaks.size, dtype=bool)
         for j in np.argsort(x[peaks])[::-1]:
-            if not keep[j]:
-                continue
-            k = j - 1
-            while k >= 0 and peaks[j] - peaks[k] < d:
-                keep[k] = False
-                k -= 1
-            k = j + 1
-            while k < peaks.size and peaks[k] - peaks[j] < d:
-                keep[k] = False
-                k += 1
+            if keep[j]:  # drop the peaks nearer than d to it (peaks ascend: those in [lo, hi))
+                lo, hi = np.searchsorted(peaks, [peaks[j] - d + 1, peaks[j] + d])
+                keep[lo:hi] = False
+                keep[j] = True
         peaks = peaks[keep]
     return peaks
