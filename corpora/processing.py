@@ -60,23 +60,25 @@ NEAR_MAX = 0.95
 NEAR_MAX_S = 0.050
 
 
-def setting(default, unit: str = "", lo: float = -math.inf, hi: float = math.inf, source: str = "", *,
-            kind: str = "number", choices: tuple = ()):
+def setting(
+    default,
+    unit: str = "",
+    lo: float = -math.inf,
+    hi: float = math.inf,
+    source: str = "",
+    *,
+    kind: str = "number",
+    choices: tuple = (),
+):
     """A field of :class:`EmgProcessing` with its unit, allowed range, source and kind: "number"
     (in [lo, hi]), "band" (two numbers in [lo, hi], low below high), "per_muscle" (a table
     muscle = number in [lo, hi]), "choice" (one of ``choices``), "channels" (muscles in channel
     order, or a table muscle = channel name), "optional" (a number in [lo, hi], or None) or "path"
     (a file's name, or None)."""
-    factory = (lambda: dict(default)) if isinstance(default, dict) else None
     meta = {"unit": unit, "range": (lo, hi), "source": source, "kind": kind, "choices": choices}
-    if factory is not None:
-        return field(default_factory=factory, metadata=meta)
+    if isinstance(default, dict):
+        return field(default_factory=lambda: dict(default), metadata=meta)
     return field(default=default, metadata=meta)
-
-
-def _bad(name, value, unit, lo, hi):
-    u = f" {unit}" if unit else ""
-    return ParameterError(f"emg.{name} = {value!r}{u} is outside the allowed range [{lo:g}, {hi:g}]{u}")
 
 
 def _number(name, value, unit, lo, hi):
@@ -84,7 +86,8 @@ def _number(name, value, unit, lo, hi):
         raise ParameterError(f"emg.{name} = {value!r}: expected a number{' (' + unit + ')' if unit else ''}")
     x = float(value)
     if not math.isfinite(x) or not lo <= x <= hi:
-        raise _bad(name, value, unit, lo, hi)
+        u = f" {unit}" if unit else ""
+        raise ParameterError(f"emg.{name} = {value!r}{u} is outside the allowed range [{lo:g}, {hi:g}]{u}")
     return x
 
 
@@ -126,14 +129,15 @@ def check_setting(f, value):
             raise ParameterError(f"emg.{name} = {value!r}: expected a file name")
         return value
     if kind == "channels":
-        ok = value is None or (isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value)) or (
-            isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()))
-        if not ok:
-            raise ParameterError(f"emg.{name} = {value!r}: expected a list of muscles in channel order "
-                                 f"or a table muscle = \"channel name\"")
         if value is None:
             return None
-        return MappingProxyType(dict(value)) if isinstance(value, Mapping) else tuple(value)  # copies, read-only
+        if isinstance(value, (list, tuple)) and all(isinstance(c, str) for c in value):
+            return tuple(value)
+        if isinstance(value, Mapping) and all(isinstance(v, str) for v in value.values()):
+            return MappingProxyType(dict(value))  # a copy, read-only
+        raise ParameterError(
+            f'emg.{name} = {value!r}: expected a list of muscles in channel order or a table muscle = "channel name"'
+        )
     raise AssertionError(kind)
 
 
@@ -143,28 +147,60 @@ class EmgProcessing:
     :func:`activations`, each with its unit, range, default and source (the module docstring
     gives the chain).  Every value is checked on construction; an error names the field."""
 
-    channels: object = setting(None, kind="channels",
-                               source="channel order or names; None: match the channels' names to the muscles")
-    kind: str = setting("auto", kind="choice", choices=KINDS,
-                        source="raw EMG takes the whole chain, rectified EMG the low-pass and steps 4-5, an envelope "
-                               "only steps 4-5; auto: guessed from each channel's spectrum and sign (guess_kind)")
-    sample_rate_Hz: object = setting(None, "Hz", 50.0, 100000.0, kind="optional",
-                                     source="the recording's rate, for files that do not carry one")
-    bandpass_Hz: tuple = setting((30.0, 1000.0), "Hz", 0.1, 50000.0, kind="band",
-                                 source="the band of intramuscular hooked-wire EMG (upper edge capped at 0.45 fs)")
-    envelope_lowpass_Hz: float = setting(10.0, "Hz", 0.5, 200.0,
-                                         source="posturing happens at 1-10 Hz (Titze & Hunter 2007)")
-    normalise: str = setting("max", kind="choice", choices=("max", "mvc"),
-                             source="Poletto et al. (2004) normalised each channel to its maximum")
-    mvc: dict = setting({}, "", 1e-300, 1e300, kind="per_muscle",
-                        source="maximal voluntary contraction of the envelope, in the file's units")
-    mvc_file: object = setting(None, kind="path",
-                               source="an MVC trial (an EMG file, read and processed as the recording): each "
-                                      "muscle's MVC is its envelope's maximum there; with normalise = \"mvc\"")
+    channels: object = setting(
+        None, kind="channels", source="channel order or names; None: match the channels' names to the muscles"
+    )
+    kind: str = setting(
+        "auto",
+        kind="choice",
+        choices=KINDS,
+        source="raw EMG takes the whole chain, rectified EMG the low-pass and steps 4-5, an envelope "
+        "only steps 4-5; auto: guessed from each channel's spectrum and sign (guess_kind)",
+    )
+    sample_rate_Hz: object = setting(
+        None, "Hz", 50.0, 100000.0, kind="optional", source="the recording's rate, for files that do not carry one"
+    )
+    bandpass_Hz: tuple = setting(
+        (30.0, 1000.0),
+        "Hz",
+        0.1,
+        50000.0,
+        kind="band",
+        source="the band of intramuscular hooked-wire EMG (upper edge capped at 0.45 fs)",
+    )
+    envelope_lowpass_Hz: float = setting(
+        10.0, "Hz", 0.5, 200.0, source="posturing happens at 1-10 Hz (Titze & Hunter 2007)"
+    )
+    normalise: str = setting(
+        "max",
+        kind="choice",
+        choices=("max", "mvc"),
+        source="Poletto et al. (2004) normalised each channel to its maximum",
+    )
+    mvc: dict = setting(
+        {},
+        "",
+        1e-300,
+        1e300,
+        kind="per_muscle",
+        source="maximal voluntary contraction of the envelope, in the file's units",
+    )
+    mvc_file: object = setting(
+        None,
+        kind="path",
+        source="an MVC trial (an EMG file, read and processed as the recording): each "
+        "muscle's MVC is its envelope's maximum there; with normalise = \"mvc\"",
+    )
     delay_s: dict = setting({}, "s", -0.5, 0.5, kind="per_muscle", source="electromechanical delay per muscle")
     gain: dict = setting({}, "", 0.0, 10.0, kind="per_muscle", source="gain per muscle")
-    hold: dict = setting({"IA": 0.35}, "", 0.0, 1.0, kind="per_muscle",
-                         source="muscles not recorded; IA 0.35 as Titze & Hunter (2007) held it")
+    hold: dict = setting(
+        {"IA": 0.35},
+        "",
+        0.0,
+        1.0,
+        kind="per_muscle",
+        source="muscles not recorded; IA 0.35 as Titze & Hunter (2007) held it",
+    )
     rate_Hz: float = setting(1000.0, "Hz", 100.0, 20000.0, source="rate of the activation table")
 
     def __post_init__(self):
@@ -184,13 +220,12 @@ class EmgProcessing:
 
     def to_table(self) -> dict:
         """Every setting, as a config's [emg] table records it (None settings left out)."""
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
-        return out
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        return {
+            k: list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
+            for k, v in values.items()
+            if v is not None
+        }
 
 
 @dataclass
@@ -214,8 +249,13 @@ class EmgActivation:
         return float(self.t_s[-1] - self.t_s[0])
 
 
-def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=EmgProcessing.bandpass_Hz,
-             lowpass_Hz: float = EmgProcessing.envelope_lowpass_Hz, kind: str = "raw") -> np.ndarray:
+def envelope(
+    x: np.ndarray,
+    sr_Hz: float,
+    bandpass_Hz=EmgProcessing.bandpass_Hz,
+    lowpass_Hz: float = EmgProcessing.envelope_lowpass_Hz,
+    kind: str = "raw",
+) -> np.ndarray:
     """Band-pass, rectify and low-pass one raw EMG channel (zero phase), floored at 0; with
     ``kind = "rectified"`` (rectified EMG, not smoothed) the low-pass alone."""
     from . import filters
@@ -232,17 +272,24 @@ def envelope(x: np.ndarray, sr_Hz: float, bandpass_Hz=EmgProcessing.bandpass_Hz,
                 sos = filters.butter_sos(4, [lo, hi], "bandpass", sr_Hz)
                 y = filters.sosfiltfilt(sos, y, padlen=padlen)
             y = np.abs(y)
-        lp = min(lowpass_Hz, 0.45 * sr_Hz)
-        sos = filters.butter_sos(2, lp, "lowpass", sr_Hz)
+        sos = filters.butter_sos(2, min(lowpass_Hz, 0.45 * sr_Hz), "lowpass", sr_Hz)
         y = filters.sosfiltfilt(sos, y, padlen=padlen)
     return np.maximum(y, 0.0)
 
 
-def _envelopes(channels: dict, sr_Hz: float, bandpass_Hz, lowpass_Hz, kinds=None) -> dict:
-    """{muscle: :func:`envelope`} of raw (or, as ``kinds`` says, rectified) channels {muscle:
-    samples}, in order."""
-    kinds = kinds or {}
-    return {m: envelope(x, sr_Hz, bandpass_Hz, lowpass_Hz, kinds.get(m, "raw")) for m, x in channels.items()}
+def _channel_envelopes(rec: EmgRecording, assigned: dict, muscles, pr: EmgProcessing) -> tuple:
+    """({muscle: kind}, {muscle: reason}, [warning lines], {muscle: envelope}) of ``muscles``'
+    channels, in order: each of ``pr``'s kind (or guessed: :func:`_guess_kinds`), a raw or
+    rectified one through :func:`envelope` with ``pr``'s filters, an envelope as it is."""
+    if pr.kind == "auto":
+        kinds, reasons, warnings = _guess_kinds(rec, assigned, muscles)
+    else:
+        kinds, reasons, warnings = {m: pr.kind for m in muscles}, {}, []
+    envs = {}
+    for m in muscles:
+        x, k = rec.data[:, assigned[m]], kinds[m]
+        envs[m] = x if k == "envelope" else envelope(x, rec.sr_Hz, pr.bandpass_Hz, pr.envelope_lowpass_Hz, k)
+    return kinds, reasons, warnings, envs
 
 
 #: the kind guess (guess_kind), from each channel's spectrum and sign.  The thresholds were set on
@@ -288,14 +335,14 @@ def _kind_features(x: np.ndarray, sr_Hz: float, peak: float):
     k = max(3, int(round(KIND_WINDOW_S * sr_Hz)))
     z = []
     for s0 in starts:
-        seg = x[s0:s0 + length] / peak
+        seg = x[s0 : s0 + length] / peak
         power += np.abs(np.fft.rfft(window * (seg - seg.mean()))) ** 2
         if seg.size > k:
             c1 = np.concatenate(([0.0], np.cumsum(seg)))
             c2 = np.concatenate(([0.0], np.cumsum(seg * seg)))
             mean = (c1[k:] - c1[:-k]) / k
             spread = np.sqrt(np.maximum((c2[k:] - c2[:-k]) / k - mean * mean, 0.0))
-            mid = seg[k // 2:k // 2 + mean.size]
+            mid = seg[k // 2 : k // 2 + mean.size]
             ok = spread > 1e-9
             z.append((mid[ok] - mean[ok]) / spread[ok])
     total = power[f >= 1.0].sum()
@@ -380,8 +427,10 @@ def _ignored(rec: EmgRecording, assigned: dict, mapping, lung_channel) -> list:
         if j in used or name.lower() == lung:
             continue
         if mapping is None:
-            why = ("its name names no muscle (CT, TA, LCA, PCA, IA or their anatomical names); map it with "
-                   "[emg] channels or --channels")
+            why = (
+                "its name names no muscle (CT, TA, LCA, PCA, IA or their anatomical names); map it with "
+                "[emg] channels or --channels"
+            )
         elif isinstance(mapping, Mapping):
             why = "not named in [emg] channels"
         elif j < len(mapping):
@@ -408,20 +457,17 @@ def mvc_levels(path, processing: EmgProcessing | None = None) -> tuple:
         if x.max() == x.min():
             raise ParameterError(f"{rec.path}: MVC trial: channel {rec.channels[assigned[m]]!r} ({m}) is constant "
                                  f"({x[0]!r}): no EMG in it")  # fmt: skip
-    if pr.kind == "auto":
-        kinds, reasons, warnings = _guess_kinds(rec, assigned, order)
-    else:
-        kinds, reasons, warnings = {m: pr.kind for m in order}, {}, []
-    envs = _envelopes({m: rec.data[:, assigned[m]] for m in order if kinds[m] != "envelope"}, rec.sr_Hz,
-                      pr.bandpass_Hz, pr.envelope_lowpass_Hz, kinds)  # fmt: skip
-    out, log = {}, [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"]
+    kinds, reasons, warnings, envs = _channel_envelopes(rec, assigned, order, pr)
+    out = {}
+    log = [f"{rec.path}: the MVC trial, {rec.data.shape[1]} channels at {rec.sr_Hz:g} Hz, {rec.duration_s:.3f} s"]
     log += [f"{rec.path}: {note}" for note in rec.notes]
     for m in order:
-        env = envs[m] if m in envs else rec.data[:, assigned[m]]
-        top = float(np.max(env))
+        top = float(np.max(envs[m]))
         name = rec.channels[assigned[m]]
         if not (math.isfinite(top) and top > 0):
-            raise ParameterError(f"{rec.path}: MVC trial: channel {name!r} ({m}) has no activity (envelope maximum {top:g})")
+            raise ParameterError(
+                f"{rec.path}: MVC trial: channel {name!r} ({m}) has no activity (envelope maximum {top:g})"
+            )
         out[m] = top
         why = f" (guessed: {reasons[m]})" if m in reasons else ""
         log.append(f"{m}: MVC {top:.6g} from channel {name!r} of the MVC trial: its envelope's maximum, treated as "
@@ -448,8 +494,7 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     elif settings or mapping is not None:
         raise ParameterError("activations: give an EmgProcessing or settings by name, not both")
     pr = processing
-    mapping, kind, normalise = pr.channels, pr.kind, pr.normalise
-    bandpass_Hz, envelope_lowpass_Hz, rate_Hz = pr.bandpass_Hz, pr.envelope_lowpass_Hz, pr.rate_Hz
+    mapping, kind, normalise, rate_Hz = pr.channels, pr.kind, pr.normalise, pr.rate_Hz
     mvc, delay_s, gain, hold = dict(pr.mvc), pr.delay_s, pr.gain, pr.hold
     assigned = assign_channels(rec, mapping)
     mvc_log = []
@@ -476,7 +521,8 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
             f"(give [emg] hold = {{{lacking[0]} = 0.35}} or map a channel)"
         )
     n_out = max(2, int(np.floor(rec.duration_s * rate_Hz)) + 1)
-    if max_rows is not None and n_out > max_rows:  # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
+    # before a row is allocated (issue 35: 2.2 MB of EMG at 50 Hz took 2.9 GB)
+    if max_rows is not None and n_out > max_rows:
         raise ParameterError(
             f"{rec.path}: too long for its activation table: {rec.duration_s:.6g} s at emg.rate_Hz = {rate_Hz:g} Hz "
             f"is {n_out} rows, over the limit of {max_rows} (MAX_ACTIVATION_ROWS: the longest run, "
@@ -496,20 +542,14 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
     # stops as it did channel by channel: the same first error
     names = [m for m, _ in order]
     upto = names[: names.index(constant[0])] if constant else names
-    if kind == "auto":
-        kinds, reasons, kind_warnings = _guess_kinds(rec, assigned, upto)
-    else:
-        kinds, reasons, kind_warnings = {m: kind for m in upto}, {}, []
-    filtered = _envelopes({m: rec.data[:, assigned[m]] for m in upto if kinds[m] != "envelope"}, rec.sr_Hz,
-                          bandpass_Hz, envelope_lowpass_Hz, kinds)  # fmt: skip
-    warnings = list(kind_warnings)
+    kinds, reasons, warnings, filtered = _channel_envelopes(rec, assigned, upto, pr)
     for m, j in order:
         x = rec.data[:, j]
         name = rec.channels[j]
         if m in constant:
             raise ParameterError(f"{rec.path}: channel {name!r} ({m}) is constant ({x[0]!r}): no EMG in it")
         k = kinds[m]
-        env = filtered[m] if k != "envelope" else np.asarray(x, dtype=np.float64)
+        env = filtered[m]
         if not np.isfinite(env).all():
             peak = float(np.max(np.abs(x)))
             raise ParameterError(f"{rec.path}: channel {name!r} ({m}): its values (up to {peak:.3g} in magnitude) overflow "
@@ -530,7 +570,9 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
         a = np.interp(t_out - delay_s.get(m, 0.0), t_in, env) * gain.get(m, 1.0)
         over = a > 1.0
         if over.any():
-            log.append(f"{m}: activation above 1 for {over.mean() * 100:.1f}% of the time (max {a.max():.2f}); clipped to 1")
+            log.append(
+                f"{m}: activation above 1 for {over.mean() * 100:.1f}% of the time (max {a.max():.2f}); clipped to 1"
+            )
         act_out[m] = np.clip(a, 0.0, 1.0)
         log.append(
             f"{m} <- channel {name!r}: treated as {k}{' (guessed: ' + reasons[m] + ')' if kind == 'auto' else ''}"
@@ -544,16 +586,17 @@ def activations(rec: EmgRecording, processing: EmgProcessing | None = None, *, m
                                 f"or above {NEAR_MAX:g} for {near:.3f} s in all (at most {NEAR_MAX_S:g} s expected): near "
                                 f"full force, which speech seldom takes; give an MVC trial ([emg] normalise = \"mvc\", "
                                 f"mvc_file = ...) or a gain below 1 ([emg] gain = {{{m} = ...}}; docs/emg.md)")  # fmt: skip
-    held = {}
+    held = {m: hold[m] for m in not_recorded}
     for m in not_recorded:
         act_out[m] = np.full(n_out, hold[m])
-        held[m] = hold[m]
         log.append(f"{m}: not recorded, held at {hold[m]:g}")
     lung = None
     if lung_channel is not None:
         lower = [c.lower() for c in rec.channels]
         if lung_channel.lower() not in lower:
-            raise ParameterError(f"{rec.path}: lung pressure channel {lung_channel!r} is not in the file {shown_channels(rec.channels)}")
+            raise ParameterError(
+                f"{rec.path}: lung pressure channel {lung_channel!r} is not in the file {shown_channels(rec.channels)}"
+            )
         lung = np.interp(t_out, t_in, rec.data[:, lower.index(lung_channel.lower())])
         if np.any(lung < 0) or np.any(lung > 20000):
             raise ParameterError(f"{rec.path}: lung pressure channel {lung_channel!r} leaves the range [0, 20000] Pa")

@@ -65,14 +65,7 @@ class IntervalTier:
     xmax_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "name", str(self.name))
-        try:
-            items = tuple((float(a), float(b), str(t)) for a, b, t in self.intervals)
-        except (TypeError, ValueError):
-            raise ParameterError(f"IntervalTier {self.name!r}: intervals must be (xmin_s, xmax_s, text) triples, "
-                                 "times in seconds") from None  # fmt: skip
-        object.__setattr__(self, "intervals", items)
-        _set_domain(self)
+        _check_tier(self, "intervals", lambda a, b, t: (float(a), float(b), str(t)), "(xmin_s, xmax_s, text) triples")
 
 
 @dataclass(frozen=True)
@@ -87,14 +80,7 @@ class PointTier:
     xmax_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "name", str(self.name))
-        try:
-            items = tuple((float(t), str(m)) for t, m in self.points)
-        except (TypeError, ValueError):
-            raise ParameterError(f"PointTier {self.name!r}: points must be (t_s, mark) pairs, "
-                                 "times in seconds") from None  # fmt: skip
-        object.__setattr__(self, "points", items)
-        _set_domain(self)
+        _check_tier(self, "points", lambda t, m: (float(t), str(m)), "(t_s, mark) pairs")
 
 
 @dataclass(frozen=True)
@@ -115,7 +101,14 @@ class TextGrid:
         return next((t for t in self.tiers if t.name == name), None)
 
 
-def _set_domain(tier):
+def _check_tier(tier, items: str, item, what: str):
+    """A tier's fields made what they must be: its name a str, each of its ``items`` made by
+    ``item`` (else ParameterError: the tier's ``items`` must be ``what``), its domain floats or None."""
+    object.__setattr__(tier, "name", str(tier.name))
+    try:
+        object.__setattr__(tier, items, tuple(item(*x) for x in getattr(tier, items)))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{type(tier).__name__} {tier.name!r}: {items} must be {what}, times in seconds") from None
     for f in ("xmin_s", "xmax_s"):
         v = getattr(tier, f)
         object.__setattr__(tier, f, None if v is None else float(v))
@@ -153,7 +146,7 @@ def shown(path, limit: int = 200) -> str:
     s = str(path)
     if not s.isprintable():
         s = s.encode("unicode_escape").decode("ascii")
-    return s if len(s) <= limit else f"{s[:limit // 2]}...{s[-limit // 4:]} ({len(s)} characters)"
+    return s if len(s) <= limit else f"{s[: limit // 2]}...{s[-limit // 4 :]} ({len(s)} characters)"
 
 
 def _read_bytes(path: Path, name: str) -> bytes:
@@ -241,10 +234,14 @@ class _Cursor:
                                  "(does a 'size' count more items than the file holds?)")  # fmt: skip
         tok = self.toks[self.k]
         if tok.kind != kind:
-            found = f"the string {tok.value!r}" if tok.kind == "string" else (
-                tok.value if tok.kind == "flag" else f"the number {tok.value:g}")
-            raise ParameterError(f"{self.path}, line {tok.line}: expected {what} (a {kind}), found {found}"
-                                 + (" (does a 'size' match the items written?)" if self.k > 5 else ""))
+            if tok.kind == "number":
+                found = f"the number {tok.value:g}"
+            else:
+                found = tok.value if tok.kind == "flag" else f"the string {tok.value!r}"
+            raise ParameterError(
+                f"{self.path}, line {tok.line}: expected {what} (a {kind}), found {found}"
+                + (" (does a 'size' match the items written?)" if self.k > 5 else "")
+            )
         self.k += 1
         return tok
 
@@ -263,8 +260,10 @@ class _Cursor:
             raise ParameterError(f"{self.path}, line {tok.line}: {what} = {tok.value:g}; expected a whole number >= 0")
         left = len(self.toks) - self.k
         if tok.value > left:  # each item is at least one more token
-            raise ParameterError(f"{self.path}, line {tok.line}: {what} = {tok.value:g}, but only {left} numbers "
-                                 "and strings follow (does a 'size' count more items than the file holds?)")
+            raise ParameterError(
+                f"{self.path}, line {tok.line}: {what} = {tok.value:g}, but only {left} numbers "
+                "and strings follow (does a 'size' count more items than the file holds?)"
+            )
         return int(tok.value)
 
     def flag(self, what):
@@ -294,8 +293,7 @@ def read_textgrid(path) -> TextGrid:
         fall outside the tier's domain; the message gives the file, the line and the tier.
     """
     name = shown(path)
-    path = Path(path)
-    cur = _Cursor(_tokens(_decode(_read_bytes(path, name), name), name), name)
+    cur = _Cursor(_tokens(_decode(_read_bytes(Path(path), name), name), name), name)
     path = name  # the messages below name the file as shown
     if not cur.toks:
         raise ParameterError(f"{path}: empty; not a TextGrid")
@@ -305,7 +303,7 @@ def read_textgrid(path) -> TextGrid:
                              'a text TextGrid has "ooTextFile"')  # fmt: skip
     oclass = cur.string('the object class ("TextGrid")')
     if oclass != "TextGrid":
-        raise ParameterError(f"{path}, line {cur.toks[1].line}: object class {oclass!r}, not \"TextGrid\"")
+        raise ParameterError(f'{path}, line {cur.toks[1].line}: object class {oclass!r}, not "TextGrid"')
     xmin, _ = cur.time("the TextGrid's xmin")
     xmax, line = cur.time("the TextGrid's xmax")
     if not xmax > xmin:
@@ -344,8 +342,10 @@ def _read_tier(cur: _Cursor, k: int, grid):
                 raise ParameterError(f"{path}, line {lb}: {tier}, interval {j}: xmax = {b:g} s is before "
                                      f"xmin = {a:g} s")  # fmt: skip
             if a < prev - TOLERANCE_S:
-                raise ParameterError(f"{path}, line {la}: {tier}, interval {j} starts at {a:g} s, before "
-                                     f"{'the previous interval ends' if j > 1 else 'the tier starts'} ({prev:g} s)")
+                raise ParameterError(
+                    f"{path}, line {la}: {tier}, interval {j} starts at {a:g} s, before "
+                    f"{'the previous interval ends' if j > 1 else 'the tier starts'} ({prev:g} s)"
+                )
             if b > hi + TOLERANCE_S:
                 raise ParameterError(f"{path}, line {lb}: {tier}, interval {j} ends at {b:g} s, after the tier "
                                      f"({hi:g} s)")  # fmt: skip
@@ -442,8 +442,14 @@ def format_textgrid(textgrid: TextGrid) -> str:
             cls, what, items = POINT_CLASS, "points", tier.points
         else:
             raise ParameterError(f"TextGrid: tier {k} is a {type(tier).__name__}; expected IntervalTier or PointTier")
-        lines += [f"    item [{k}]:", f"        class = {_str(cls)}", f"        name = {_str(tier.name)}",
-                  f"        xmin = {_num(lo)}", f"        xmax = {_num(hi)}", f"        {what}: size = {len(items)}"]
+        lines += [
+            f"    item [{k}]:",
+            f"        class = {_str(cls)}",
+            f"        name = {_str(tier.name)}",
+            f"        xmin = {_num(lo)}",
+            f"        xmax = {_num(hi)}",
+            f"        {what}: size = {len(items)}",
+        ]
         for j, item in enumerate(items, 1):
             lines.append(f"        {what} [{j}]:")
             if cls == INTERVAL_CLASS:
