@@ -56,17 +56,17 @@ def _config_60s(path: Path, seconds: float) -> Path:
 
 
 def _time_run(emg, cfg, out: Path, threads: int | None = None, figure: bool = True) -> tuple[float, dict]:
-    """Wall time of an EMG run to disk, into a new folder ``out`` (the last run's deleted first,
-    outside the timing: an overwrite with ``--force`` also deletes the old result, 0.04 s for
-    60 s), and its split: EMG reading and processing, posture,
-    glottis + tract kernel, collecting the signals (serial: writing them; pipelined: waiting for
-    the writer thread), writing the outputs after the synthesis; pipelined also ``writer_s``, the
-    writer thread's time, overlapped with the synthesis (not part of the sum)."""
+    """Wall time of an EMG run to disk, into a new folder ``out``, and its split: EMG reading and
+    processing, posture, glottis + tract kernel, collecting the signals (serial: writing them;
+    pipelined: waiting for the writer thread), writing the outputs after the synthesis; pipelined
+    also the writer thread's time, overlapped with the synthesis (not part of the sum)."""
     import shutil
 
     from .scenario.core import Scenario
 
-    if out.exists():  # each run writes a new folder: deleting the last one's 0.2 GB (0.04 s) is not timed
+    # each run writes a new folder: deleting the last one's 0.2 GB (0.04 s for 60 s; an overwrite with
+    # --force deletes it too) is not timed
+    if out.exists():
         shutil.rmtree(out)
     t0 = time.perf_counter()
     sc = Scenario.bundled(config=cfg) if emg is None else Scenario.from_files(emg, cfg)
@@ -86,6 +86,12 @@ def _time_run(emg, cfg, out: Path, threads: int | None = None, figure: bool = Tr
     return t2 - t0, split
 
 
+def _median(runs: list) -> tuple[float, dict]:
+    """The median wall time of ``runs`` (each a (wall time, split) of :func:`_time_run`) and the
+    split of the median run."""
+    return statistics.median(r[0] for r in runs), sorted(runs, key=lambda r: r[0])[len(runs) // 2][1]
+
+
 def _time_memory(emg, cfg) -> float:
     """Wall time of the same EMG run synthesised in memory (EMG reading and processing, posture,
     glottis and tract, serial; only p_out_Pa kept, no file written)."""
@@ -99,7 +105,8 @@ def _time_memory(emg, cfg) -> float:
 
 def compare(emg, cfg, out: Path, repeat: int = 3) -> dict:
     """The 60-s run pipelined, serial and in memory, interleaved ``repeat`` times after a warm-up
-    of each; medians, the pipelined split, and the load average before and after."""
+    of each: the medians, the runs, the pipelined and serial splits, and the load average before
+    and after (under :func:`run`'s keys)."""
     load0 = os.getloadavg()
     _time_run(emg, cfg, out, 2), _time_run(emg, cfg, out, 1), _time_memory(emg, cfg)
     piped, serial, memory = [], [], []
@@ -107,15 +114,10 @@ def compare(emg, cfg, out: Path, repeat: int = 3) -> dict:
         piped.append(_time_run(emg, cfg, out, 2))
         serial.append(_time_run(emg, cfg, out, 1))
         memory.append(_time_memory(emg, cfg))
-    def med(xs):
-        return statistics.median(x[0] for x in xs)
-    def mid(xs):
-        return sorted(xs, key=lambda x: x[0])[len(xs) // 2][1]
-    p, s, m = med(piped), med(serial), statistics.median(memory)
-    return {"wall_s_pipelined": p, "wall_s_serial": s, "wall_s_in_memory": m, "ratio_to_in_memory": p / m,
-            "ratio_serial_to_in_memory": s / m, "runs_s": {"pipelined": [x[0] for x in piped],
-            "serial": [x[0] for x in serial], "in_memory": memory},
-            "split_pipelined_s": mid(piped), "split_serial_s": mid(serial),
+    (p, p_split), (s, s_split), m = _median(piped), _median(serial), statistics.median(memory)
+    return {"wall_s_60s": p, "split_60s_s": p_split, "in_memory_60s_s": m, "ratio_60s_to_in_memory": p / m,
+            "wall_s_60s_serial": s, "split_60s_serial_s": s_split,
+            "runs_60s_s": {"pipelined": [x[0] for x in piped], "serial": [x[0] for x in serial], "in_memory": memory},
             "load_average": {"before": load0, "after": os.getloadavg()}}  # fmt: skip
 
 
@@ -166,9 +168,9 @@ def only_60s(repeat: int = 3, seconds: float = 60.0, figure: bool = True) -> dic
         load0 = os.getloadavg()
         _time_run(emg, cfg, tmpp / "long", figure=figure)
         runs = [_time_run(emg, cfg, tmpp / "long", figure=figure) for _ in range(repeat)]
-    wall = statistics.median(r[0] for r in runs)
+    wall, split = _median(runs)
     return {"wall_s_60s": wall, "realtime_factor_60s": seconds / wall, "audio_s_60s": seconds, "figure": figure,
-            "runs_60s_s": [r[0] for r in runs], "split_60s_s": sorted(runs, key=lambda r: r[0])[len(runs) // 2][1],
+            "runs_60s_s": [r[0] for r in runs], "split_60s_s": split,
             "load_average": {"before": load0, "after": os.getloadavg()}}  # fmt: skip
 
 
@@ -181,14 +183,11 @@ def run(repeat: int = 3, seconds: float = 60.0) -> dict:
             env = {**os.environ, "NUMBA_CACHE_DIR": cache}
             cold = _spawn("tiny", tmp, env)
             warm = _spawn("tiny", tmp, env)
-        cold_run = _spawn("hihihi", tmp)  # default cache, warm after the first of these
-        cold_run = min(cold_run["process_s"], _spawn("hihihi", tmp)["process_s"])
+        cold_run = min(_spawn("hihihi", tmp)["process_s"] for _ in range(2))  # default cache, warm after the first
         mem = _spawn("60s", tmp)
         hi = [_time_run(None, None, tmpp / "hi") for _ in range(repeat + 1)][1:]
         three = compare(tmpp / "emg60.csv", tmpp / "cfg60.toml", tmpp / "long", repeat)
-    def med(xs):
-        return statistics.median(x[0] for x in xs)
-    hi_s, long_s = med(hi), three["wall_s_pipelined"]
+    hi_s, long_s = _median(hi)[0], three["wall_s_60s"]
     return {
         "machine": {"cpu_count": os.cpu_count(), "python": sys.version.split()[0], "platform": sys.platform},
         "realtime_factor_hihihi": 2.4 / hi_s,
@@ -200,13 +199,7 @@ def run(repeat: int = 3, seconds: float = 60.0) -> dict:
         "cold_run_hihihi_s": cold_run,
         "peak_memory_MB": mem["peak_rss_MB"],
         "repeat": repeat,
-        "split_60s_s": three["split_pipelined_s"],
-        "in_memory_60s_s": three["wall_s_in_memory"],
-        "ratio_60s_to_in_memory": three["ratio_to_in_memory"],
-        "wall_s_60s_serial": three["wall_s_serial"],
-        "split_60s_serial_s": three["split_serial_s"],
-        "runs_60s_s": three["runs_s"],
-        "load_average": three["load_average"],
+        **three,  # (its wall_s_60s is long_s, above)
     }
 
 

@@ -52,6 +52,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_posture(args) -> int:
+    """posture model alone: step responses (Fig. 5) or the Fig. 4 gallery
+
+    Step muscle activations on at t = 0 from the cadaveric position and write OUT/posture.npz and
+    OUT/posture.png (as TH2007 Fig. 5), or draw TH2007 Fig. 4."""
     from .products import posturing
 
     if args.figure4:
@@ -70,17 +74,23 @@ def _cmd_posture(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    """synthesize from EMG (the bundled |hi-hi-hi| case by default) or a configuration
+
+    Synthesize and write OUT/audio.wav, OUT/signals.npz, OUT/figure.png (TH2007 Figs. 6-7) and
+    OUT/run.json.  INPUT is an EMG file (.csv .tsv .wav .mat .edf .bdf; then also OUT/emg.npz), a
+    CONFIG.toml with [activation] levels, or nothing: the bundled |hi-hi-hi-hi-hi| case
+    (reconstructed EMG, see corpora/hihihi/README.md)."""
     from pathlib import Path
 
     from .scenario.core import Scenario
 
     progress = False if args.no_progress else None
+    opts = dict(force=args.force, progress=progress, threads=args.threads, figure=not args.no_figure)  # to write
     src = args.input
     if args.replay:
         if src or args.config or args.channels or args.emg_kind or args.emg_rate or args.articulation:
             raise InputError("--replay takes the whole run from run.json: give no other input")
-        Scenario.replay(args.replay).write(args.output, force=args.force, progress=progress, threads=args.threads,
-                                           figure=not args.no_figure)  # fmt: skip
+        Scenario.replay(args.replay).write(args.output, **opts)
         print(f"replayed {args.replay} into {args.output}")
         return EXIT_OK
     emg_opts = {"channels": args.channels, "emg_kind": args.emg_kind, "emg_rate": args.emg_rate}
@@ -100,7 +110,7 @@ def _cmd_run(args) -> int:
         raise InputError("--tier and --phone-table go with --articulation phones.TextGrid")
     for line in sc.emg_activation.log if sc.emg_activation is not None else ():
         print(line, file=sys.stderr)
-    res = sc.write(args.output, force=args.force, progress=progress, threads=args.threads, figure=not args.no_figure)
+    res = sc.write(args.output, **opts)
     m = res["model"]
     extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     fig = "" if args.no_figure else " figure.png,"
@@ -110,19 +120,30 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_figure(args) -> int:
+    """draw a run folder's figure.png again
+
+    Draw OUT/figure.png again from OUT/signals.npz, OUT/run.json (and OUT/emg.npz), without
+    synthesizing."""
     from pathlib import Path
 
     from .products.figure import redraw
     from .scenario.core import Scenario
 
     sc = Scenario.replay(args.folder)  # the Model only: nothing is synthesized
-    with open(Path(args.folder) / "run.json", encoding="utf-8") as f:
-        config = json.load(f)["config"]
+    config = json.loads((Path(args.folder) / "run.json").read_text(encoding="utf-8"))["config"]
     print(f"wrote {redraw(args.folder, sc.model, config)}")
     return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
+    """compare a simulated and a recorded microphone signal (voicing, F0, intensity, spectra)
+
+    Align SIMULATED (a WAV, or a synth run output folder) with RECORDED (a WAV, any rate, mono or
+    stereo) and measure voice onsets and offsets, F0, intensity and spectra with Praat
+    (parselmouth).  Writes OUT/compare.json, OUT/compare.png and a Praat TextGrid per side.  Each
+    side is at most 120 s and 3 000 000 samples, at 1200-384000 Hz (synth.measures.compare: the
+    analyses are held in memory); a longer recording is compared a --span at a time.  With
+    --batch, folders of each (docs/guide.md, step 2)."""
     from .measures import compare
 
     if args.batch:
@@ -178,6 +199,12 @@ def compare_summary(res: dict) -> str:
 
 
 def _cmd_sweep(args) -> int:
+    """run an experiment (factors varied over a base run) on Dask, locally or on a cluster
+
+    Run every run of EXPERIMENT.toml (see synth.sweep.experiments) on Dask and write
+    OUT/results.csv (one row per run, written as runs finish; a sweep started again runs only what
+    is missing), OUT/measures_vs_factors.png and OUT/timing.json (start-up, runs, the rest).  Says
+    how many runs failed; exits 2 (one line quoting the first failure) when every run failed."""
     from .sweep import experiments
 
     res = experiments.run_sweep(args.experiment, args.output, workers=args.workers, scheduler=args.scheduler,
@@ -192,6 +219,16 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_fit(args) -> int:
+    """fit the larynx to a recording (CMA-ES over synth runs, on Dask): EMG gains and delays, lung pressure
+
+    Fit the run's parameters so that it matches TARGET (a recorded WAV, or a synth run output
+    folder, whose absolute level is then fitted too) by compare's measures: with --emg, the EMG's
+    gains, delays, lung pressure and held muscles (factors of the sweep's language, FIT.toml's
+    parameters); without, a parametric laryngeal score (docs/fitting.md).  Writes OUT/fit.json,
+    OUT/fit.png, OUT/evaluations.csv and OUT/best/ (a synth run folder of the best fit); an
+    interrupted fit started again resumes from OUT.partial.  The summary line says how many
+    evaluations failed and which parameters ended at a bound; a fit none of whose evaluations
+    succeeded exits 2 with one line."""
     from .fit import run as fitrun
 
     res = fitrun.run_fit(args.target, args.output, emg=args.emg, config=args.config, workers=args.workers,
@@ -215,6 +252,12 @@ def fit_summary(res: dict) -> str:
 
 
 def _cmd_map(args) -> int:
+    """the voice-control map: F0, SPL and phonation over a CT x TA grid (Titze et al. 1989)
+
+    Run every combination of constant CT and TA activations (the other muscles held: the modal
+    posture LCA 0.5, IA 0.5, PCA 0 unless --hold says otherwise) at one lung pressure, on the sweep
+    machinery, and write OUT/map.csv (CT, TA, phonated, F0 from p_out, F0 from the contact cycles,
+    SPL) and OUT/map.png (see synth.sweep.voicemap and docs/voice_control.md)."""
     from .products import posturing
     from .sweep import voicemap
 
@@ -237,6 +280,13 @@ def _float_list(name: str, text: str) -> list:
 
 
 def _cmd_studio(args) -> int:
+    """a live larynx in the browser: sliders for the muscles and the lungs, sound and views (docs/studio.md)
+
+    Start the studio's local server (Starlette on uvicorn) and open its page: sliders for CT, TA,
+    LCA, PCA, IA and the lung pressure, a vowel menu, the sound streamed live, the folds from
+    above, the last 50 ms of glottal area, flow and contact, the running F0 and SPL; Save and
+    Record write run configurations for synth run.  Also POST /api/synthesize (JSON configuration
+    -> audio/wav) and GET /api/health."""
     try:
         from .studio import server
     except ImportError as exc:  # pragma: no cover - the libraries are dependencies
@@ -252,13 +302,15 @@ def _cmd_studio(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    import json as _json
+    """realtime factor, compile time and memory of the whole pipeline on this machine
 
+    Time synth run on the bundled |hi-hi-hi| and on 60 s of speech (outputs written), the numba
+    compile time, a cold run with a warm cache, and peak memory (see synth/bench.py)."""
     from . import bench
 
     if args.only == "60s":
         res = bench.only_60s(repeat=args.repeat, seconds=args.seconds, figure=not args.no_figure)
-        print(_json.dumps(res, indent=2) if args.json else f"the {res['audio_s_60s']:g}-s run"
+        print(json.dumps(res, indent=2) if args.json else f"the {res['audio_s_60s']:g}-s run"
               f"{'' if res['figure'] else ' without the figure'}: {res['wall_s_60s']:.2f} s, "
               f"{res['realtime_factor_60s']:.1f}x realtime (load average {res['load_average']['before'][0]:.1f})")
         return EXIT_OK
@@ -266,7 +318,7 @@ def _cmd_bench(args) -> int:
         raise InputError("--no-figure goes with --only 60s")
     res = bench.run(repeat=args.repeat, seconds=args.seconds)
     if args.json:
-        print(_json.dumps(res, indent=2))
+        print(json.dumps(res, indent=2))
         return EXIT_OK
     print(f"realtime factor, bundled |hi-hi-hi| (2.4 s, outputs written): {res['realtime_factor_hihihi']:.1f}x")
     print(f"realtime factor, {res['audio_s_60s']:g} s of speech (outputs written):  {res['realtime_factor_60s']:.1f}x")
@@ -280,8 +332,8 @@ def _cmd_bench(args) -> int:
     return EXIT_OK
 
 
-def _output_arguments(p, *, progress=True, out_help="output folder (must not exist)",
-                      force_help="replace an existing OUT") -> None:
+def _output_arguments(p, out_help="output folder (must not exist)", force_help="replace an existing OUT", *,
+                      progress=True) -> None:
     """-o/--output, --force and (for long work) --no-progress, the same for every subcommand."""
     p.add_argument("-o", "--output", required=True, metavar="OUT", help=out_help)
     p.add_argument("--force", action="store_true", help=force_help)
@@ -307,6 +359,15 @@ def _dask_arguments(p) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
 
 
+def _command(sub, func) -> argparse.ArgumentParser:
+    """The subcommand NAME that runs ``func`` (``_cmd_NAME``): the first paragraph of its
+    docstring is its line in ``synth --help``, the rest the description of ``synth NAME --help``."""
+    help_, *description = [" ".join(part.split()) for part in (func.__doc__ or "").split("\n\n")]
+    p = sub.add_parser(func.__name__.removeprefix("_cmd_"), help=help_, description=" ".join(description))
+    p.set_defaults(func=func)
+    return p
+
+
 def build_parser() -> argparse.ArgumentParser:
     import posture
 
@@ -319,12 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    p = sub.add_parser(
-        "posture",
-        help="posture model alone: step responses (Fig. 5) or the Fig. 4 gallery",
-        description="Step muscle activations on at t = 0 from the cadaveric position and write "
-        "OUT/posture.npz and OUT/posture.png (as TH2007 Fig. 5), or draw TH2007 Fig. 4.",
-    )
+    p = _command(sub, _cmd_posture)
     p.add_argument("--activate", action="append", metavar="MUSCLE=LEVEL",
                    help="activation 0..1 of CT, TA, LCA, PCA or IA stepped on at t = 0 (repeatable)")
     p.add_argument("--duration", type=float, default=0.3, metavar="S", help="seconds to simulate (default 0.3)")
@@ -333,16 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"posture constants (default {posture.DEFAULT_SET})")
     p.add_argument("--dt", type=float, default=posture.DEFAULT_DT_S, metavar="S", help="RK4 step in s (default %(default)g s)")
     _output_arguments(p, progress=False)
-    p.set_defaults(func=_cmd_posture)
 
-    r = sub.add_parser(
-        "run",
-        help="synthesize from EMG (the bundled |hi-hi-hi| case by default) or a configuration",
-        description="Synthesize and write OUT/audio.wav, OUT/signals.npz, OUT/figure.png (TH2007 Figs. 6-7) "
-        "and OUT/run.json.  INPUT is an EMG file (.csv .tsv .wav .mat .edf .bdf; then also OUT/emg.npz), "
-        "a CONFIG.toml with [activation] levels, or nothing: the bundled |hi-hi-hi-hi-hi| case "
-        "(reconstructed EMG, see corpora/hihihi/README.md).",
-    )
+    r = _command(sub, _cmd_run)
     r.add_argument("input", nargs="?", metavar="INPUT", help="EMG file or CONFIG.toml (default: bundled hi-hi-hi)")
     r.add_argument("--config", metavar="CONFIG.toml", help="run configuration for an EMG file ([lungs], [emg], ...)")
     r.add_argument("--channels", metavar="MUSCLES", help="muscles in channel order, e.g. PCA,CT,TA,LCA (- skips a channel)")
@@ -360,22 +408,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "workers). The same files either way")
     r.add_argument("--no-figure", action="store_true", help="write no figure.png (synth figure OUT draws it later)")
     _output_arguments(r)
-    r.set_defaults(func=_cmd_run)
 
-    f = sub.add_parser("figure", help="draw a run folder's figure.png again", description="Draw OUT/figure.png "
-                       "again from OUT/signals.npz, OUT/run.json (and OUT/emg.npz), without synthesizing.")  # fmt: skip
+    f = _command(sub, _cmd_figure)
     f.add_argument("folder", metavar="OUT", help="a folder written by synth run")
-    f.set_defaults(func=_cmd_figure)
 
-    c = sub.add_parser(
-        "compare",
-        help="compare a simulated and a recorded microphone signal (voicing, F0, intensity, spectra)",
-        description="Align SIMULATED (a WAV, or a synth run output folder) with RECORDED (a WAV, any rate, mono "
-        "or stereo) and measure voice onsets and offsets, F0, intensity and spectra with Praat (parselmouth). "
-        "Writes OUT/compare.json, OUT/compare.png and a Praat TextGrid per side.  Each side is at most 120 s and "
-        "3 000 000 samples, at 1200-384000 Hz (synth.measures.compare: the analyses are held in memory); a longer "
-        "recording is compared a --span at a time.  With --batch, folders of each (docs/guide.md, step 2).",
-    )
+    c = _command(sub, _cmd_compare)
     c.add_argument("simulated", metavar="SIMULATED", help="WAV file or synth run output folder (with --batch: a "
                    "folder of them)")
     c.add_argument("recorded", metavar="RECORDED", help="WAV file (with --batch: a folder of them)")
@@ -393,32 +430,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "(run folders by name); writes OUT/compare.csv, a row per stem, and OUT/pairs/STEM.json; a "
                    "recording's STEM.TextGrid or STEM.lab beside it are its labels")
     _output_arguments(c, progress=False)
-    c.set_defaults(func=_cmd_compare)
 
-    w = sub.add_parser(
-        "sweep",
-        help="run an experiment (factors varied over a base run) on Dask, locally or on a cluster",
-        description="Run every run of EXPERIMENT.toml (see synth.sweep.experiments) on Dask and write OUT/results.csv "
-        "(one row per run, written as runs finish; a sweep started again runs only what is missing), "
-        "OUT/measures_vs_factors.png and OUT/timing.json (start-up, runs, the rest).  Says how many runs failed; "
-        "exits 2 (one line quoting the first failure) when every run failed.",
-    )
+    w = _command(sub, _cmd_sweep)
     w.add_argument("experiment", metavar="EXPERIMENT.toml")
-    _output_arguments(w, out_help="output folder (resumed if it holds this experiment)",
-                      force_help="replace an OUT that holds another experiment")
+    _output_arguments(w, "output folder (resumed if it holds this experiment)", "replace an OUT that holds another experiment")
     _dask_arguments(w)
-    w.set_defaults(func=_cmd_sweep)
 
-    v = sub.add_parser(
-        "map",
-        help="the voice-control map: F0, SPL and phonation over a CT x TA grid (Titze et al. 1989)",
-        description="Run every combination of constant CT and TA activations (the other muscles held: the modal "
-        "posture LCA 0.5, IA 0.5, PCA 0 unless --hold says otherwise) at one lung pressure, on the sweep machinery, "
-        "and write OUT/map.csv (CT, TA, phonated, F0 from p_out, F0 from the contact cycles, SPL) and OUT/map.png "
-        "(see synth.sweep.voicemap and docs/voice_control.md).",
-    )
-    _output_arguments(v, out_help="output folder (built in OUT.partial, which a map started again resumes)",
-                      force_help="replace an existing OUT")
+    v = _command(sub, _cmd_map)
+    _output_arguments(v, "output folder (built in OUT.partial, which a map started again resumes)")
     v.add_argument("--pressure", type=float, default=1000.0, metavar="PA", help="lung pressure (Pa, default 1000)")
     levels = ",".join(f"{x:g}" for x in (0, 0.2, 0.4, 0.6, 0.8, 1))
     v.add_argument("--ct", default=levels, metavar="LEVELS", help=f"CT levels (default {levels})")
@@ -427,35 +446,15 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--vowel", default="i", help="area-function preset or CSV path (default i)")
     v.add_argument("--duration", type=float, default=0.6, metavar="S", help="seconds per cell (default 0.6)")
     _dask_arguments(v)
-    v.set_defaults(func=_cmd_map)
 
-    ft = sub.add_parser(
-        "fit",
-        help="fit the larynx to a recording (CMA-ES over synth runs, on Dask): EMG gains and delays, lung pressure",
-        description="Fit the run's parameters so that it matches TARGET (a recorded WAV, or a synth run output folder, "
-        "whose absolute level is then fitted too) by compare's measures: with --emg, the EMG's gains, delays, lung "
-        "pressure and held muscles (factors of the sweep's language, FIT.toml's parameters); without, a parametric "
-        "laryngeal score (docs/fitting.md).  Writes OUT/fit.json, OUT/fit.png, OUT/evaluations.csv and OUT/best/ "
-        "(a synth run folder of the best fit); an interrupted fit started again resumes from OUT.partial.  The "
-        "summary line says how many evaluations failed and which parameters ended at a bound; a fit none of whose "
-        "evaluations succeeded exits 2 with one line.",
-    )
+    ft = _command(sub, _cmd_fit)
     ft.add_argument("target", metavar="TARGET", help="recorded WAV, or synth run output folder")
     ft.add_argument("--emg", metavar="EMG_FILE", help="the EMG recorded with TARGET (or \"bundled\")")
     ft.add_argument("--config", metavar="FIT.toml", help="parameters, bounds, weights (default: synth.fit.config's)")
-    _output_arguments(ft, out_help="output folder (built in OUT.partial, which a fit started again resumes)",
-                      force_help="replace an existing OUT")
+    _output_arguments(ft, "output folder (built in OUT.partial, which a fit started again resumes)")
     _dask_arguments(ft)
-    ft.set_defaults(func=_cmd_fit)
 
-    st = sub.add_parser(
-        "studio",
-        help="a live larynx in the browser: sliders for the muscles and the lungs, sound and views (docs/studio.md)",
-        description="Start the studio's local server (Starlette on uvicorn) and open its page: sliders for CT, TA, "
-        "LCA, PCA, IA and the lung pressure, a vowel menu, the sound streamed live, the folds from above, the last "
-        "50 ms of glottal area, flow and contact, the running F0 and SPL; Save and Record write run configurations "
-        "for synth run.  Also POST /api/synthesize (JSON configuration -> audio/wav) and GET /api/health.",
-    )
+    st = _command(sub, _cmd_studio)
     st.add_argument("--port", type=int, default=8765, help="TCP port (default 8765)")
     st.add_argument("--host", help="address to listen on (default 127.0.0.1, this machine only; warns otherwise)")
     st.add_argument("--allow-host", action="append", metavar="NAME",
@@ -464,20 +463,13 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--idle-timeout", type=float, default=30.0, metavar="SECONDS",
                     help="close a live page that reports no playback for this long (default 30 s, at most 60; "
                     "lower it for tests)")
-    st.set_defaults(func=_cmd_studio)
 
-    b = sub.add_parser(
-        "bench",
-        help="realtime factor, compile time and memory of the whole pipeline on this machine",
-        description="Time synth run on the bundled |hi-hi-hi| and on 60 s of speech (outputs written), the numba "
-        "compile time, a cold run with a warm cache, and peak memory (see synth/bench.py).",
-    )
+    b = _command(sub, _cmd_bench)
     b.add_argument("--json", action="store_true", help="print JSON")
     b.add_argument("--repeat", type=int, default=3, help="runs per measurement (median; default 3)")
     b.add_argument("--seconds", type=float, default=60.0, help="length of the long run (default 60 s)")
     b.add_argument("--only", choices=("60s",), help="only the long run (to compare two commits run by run)")
     b.add_argument("--no-figure", action="store_true", help="with --only 60s: write no figure.png")
-    b.set_defaults(func=_cmd_bench)
     return parser
 
 
@@ -511,10 +503,7 @@ def _input_paths(args) -> list:
         for v in value if isinstance(value, (list, tuple)) else [value]:
             if isinstance(v, str) and "\0" in v:  # only from Python: a shell cannot pass one
                 raise InputError(f"--{key.replace('_', '-')} {_one_line(v)!r}: holds a NUL byte; no file name can")
-        if key == "output" or callable(value):
-            continue
-        for v in value if isinstance(value, (list, tuple)) else [value]:
-            if isinstance(v, (str, os.PathLike)) and str(v) and os.path.lexists(v):
+            if key != "output" and isinstance(v, (str, os.PathLike)) and str(v) and os.path.lexists(v):
                 paths.append(v)
     return paths
 

@@ -1,7 +1,7 @@
 """The incremental synthesizer behind ``synth studio``: one live larynx per client.
 
-A :class:`LiveSynth` is a :class:`synth.engine.pipeline.Engine` stepped in short blocks (10 ms by
-default) whose inputs are the page's sliders: held activations (CT, TA, LCA, PCA, IA, 0..1), a
+A :class:`LiveSynth` is a :class:`synth.engine.pipeline.Engine` stepped in short blocks (BLOCK_S,
+20 ms) whose inputs are the page's sliders: held activations (CT, TA, LCA, PCA, IA, 0..1), a
 held lung pressure (Pa) and a vowel.  A change takes effect at the next block boundary; the
 posture state (Titze & Hunter 2007, integrated at the run's 4 kHz) and the kernel's state (masses,
 tube waves, noise streams) carry over, exactly as in an offline run, which is the same Engine
@@ -87,7 +87,8 @@ def check_inputs(levels: dict | None = None, p_lung_Pa=None, vowel=None) -> None
 
 def start_settings() -> dict:
     """The held inputs every client's larynx starts with (:meth:`LiveSynth.settings`' form)."""
-    return {"vowel": START_VOWEL, "p_lung_Pa": DEFAULT_P_LUNG_PA, "levels": {m: float(MODAL[m]) for m in posture.MUSCLES}}
+    levels = {m: float(MODAL[m]) for m in posture.MUSCLES}
+    return {"vowel": START_VOWEL, "p_lung_Pa": DEFAULT_P_LUNG_PA, "levels": levels}
 
 
 def vowels() -> list:
@@ -137,7 +138,8 @@ class _LiveSink:
         self.posture = np.zeros(3)
 
     def snapshot(self) -> tuple:
-        return self.ring.copy(), self.filled, self.block, self.activation, self.posture  # the last three are replaced, never written
+        # (the block, the activation and the posture are replaced, never written: kept by reference)
+        return self.ring.copy(), self.filled, self.block, self.activation, self.posture
 
     def restore(self, snap: tuple) -> None:
         ring, self.filled, self.block, self.activation, self.posture = snap
@@ -148,8 +150,7 @@ class _LiveSink:
         self.block = {k: out[r, :n].copy() for k, r in self.ROWS.items()}
         m = min(n, self.n_ring)
         self.ring[:, :-m] = self.ring[:, m:]
-        for j, r in enumerate(self.ROWS.values()):
-            self.ring[j, -m:] = out[r, n - m:n]
+        self.ring[:, -m:] = out[list(self.ROWS.values()), n - m:n]
         self.filled = min(self.n_ring, self.filled + m)
         rows = {"CT": SK.O_CT, "TA": SK.O_TA, "LCA": SK.O_LCA, "PCA": SK.O_PCA, "IA": SK.O_IA}
         self.activation = out[[rows[m] for m in posture.MUSCLES], n - 1].copy()  # in posture.MUSCLES order
@@ -185,13 +186,10 @@ def running_f0_Hz(area_m2: np.ndarray, contact_m2: np.ndarray, sr_Hz: float) -> 
     k = start + int(cand[0])
     while k + 1 < seg.size and seg[k + 1] > seg[k]:
         k += 1
-    j = lo + k
-    if 0 < j < n - 1:  # parabolic refinement
-        a, b, c = ac[j - 1], ac[j], ac[j + 1]
-        d = a - 2 * b + c
-        off = 0.5 * (a - c) / d if d != 0 else 0.0
-    else:
-        off = 0.0
+    j = lo + k  # 0 < j < n - 1: seg[0] > 0 (no dip at lag 0) and hi <= n - 2
+    a, b, c = ac[j - 1], ac[j], ac[j + 1]  # parabolic refinement
+    d = a - 2 * b + c
+    off = 0.5 * (a - c) / d if d != 0 else 0.0
     return float(sr_Hz / (j + off))
 
 
@@ -231,11 +229,9 @@ class LiveSynth:
         self.levels = {m: float(lv[m]) for m in posture.MUSCLES}
         self.p_lung_Pa = float(p_lung_Pa)
         self.vowel = vowel
-        self.samples = 0  # samples synthesized in this session (all engines)
+        self.samples = self.blocks = 0  # samples and blocks synthesized in this session (all engines)
         self.table = None  # an EMG file's activation table (session clock), while it plays
-        self.table_end_s = 0.0
         self.sink = _LiveSink(self.sr)
-        self.blocks = 0
         #: the version of each input the engine holds (the server's numbering: see ``stream``)
         self.applied = {"levels": 0, "p_lung_Pa": 0, "vowel": 0, "table": 0}
         #: F0, SPL, traces and the top view come with every views_every-th block (60 ms)
@@ -267,13 +263,12 @@ class LiveSynth:
         muscles then hold its last levels.  Returns the table's length (s)."""
         t0 = self.engine.t_s
         self.table = posture.Activation(act.t_s + t0, act.values)
-        self.table_end_s = float(self.table.t_s[-1])
         self.engine.set_activation(self.table)
         return float(act.t_s[-1] - act.t_s[0])
 
     @property
     def playing_table(self) -> bool:
-        return self.table is not None and self.engine.t_s < self.table_end_s
+        return self.table is not None and self.engine.t_s < float(self.table.t_s[-1])
 
     # --- rollback (the server's speculative queue) ------------------------------------------------
     def snapshot(self) -> tuple:
@@ -282,12 +277,12 @@ class LiveSynth:
         continues exactly as from here, as often as it is called.  The engine itself is kept by
         reference (a vowel change makes a new one; the old one is not stepped again)."""
         return (self.engine, self.engine.snapshot(), self.sink.snapshot(), self.samples, self.blocks, dict(self.levels),
-                self.p_lung_Pa, self.vowel, self.table, self.table_end_s, self.model, dict(self.applied))  # fmt: skip
+                self.p_lung_Pa, self.vowel, self.table, self.model, dict(self.applied))  # fmt: skip
 
     def restore(self, snap: tuple) -> None:
         """Back to a :meth:`snapshot`."""
         (self.engine, engine, sink, self.samples, self.blocks, levels, self.p_lung_Pa, self.vowel, self.table,
-         self.table_end_s, self.model, applied) = snap  # fmt: skip
+         self.model, applied) = snap  # fmt: skip
         self.engine.restore(engine)
         self.sink.restore(sink)
         self.levels, self.applied = dict(levels), dict(applied)
@@ -360,19 +355,15 @@ def _toml_value(v) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, bool):
-        return "true" if v else "false"
     if isinstance(v, int):
-        return str(v)
+        return str(v).lower()  # (a bool: true, false)
     return repr(float(v))
 
 
 def toml_text(cfg: dict, comment: str = "") -> str:
     """A run configuration (top keys and one level of tables) as TOML text."""
     lines = [f"# {c}" for c in comment.splitlines()] if comment else []
-    for k, v in cfg.items():
-        if not isinstance(v, dict):
-            lines.append(f"{k} = {_toml_value(v)}")
+    lines += [f"{k} = {_toml_value(v)}" for k, v in cfg.items() if not isinstance(v, dict)]
     for k, v in cfg.items():
         if isinstance(v, dict):
             lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in v.items()]
@@ -407,8 +398,7 @@ class Recorder:
     change is a discontinuous tube in the studio, which a run's score would glide through)."""
 
     def __init__(self, settings: dict, t0_s: float, dt_s: float = posture.DEFAULT_DT_S):
-        self.t0 = t0_s
-        self.dt = dt_s
+        self.t0, self.dt = t0_s, dt_s
         self.vowel = settings["vowel"]
         self.tracks = {m: [[0.0, float(settings["levels"][m])]] for m in posture.MUSCLES}
         self.lungs = [[0.0, float(settings["p_lung_Pa"])]]

@@ -4,20 +4,12 @@ Starlette (the ASGI toolkit under FastAPI) with uvicorn: a small, well-kept stac
 WebSocket in one process and one event loop, without FastAPI's schema layer, which we do not need
 since every input goes through the configuration's own validation (synth.scenario.config).
 
-Routes:
-
-- ``GET /`` and ``GET /static/NAME``: the page and its scripts, packaged files read once at start
-  (nothing else of the file system is served); the page carries the start state (the settings
-  every larynx starts with, the vowel menu, the figure's muscle colours: :func:`page_state`), so
-  it shows them before it connects;
-- ``GET /api/health``: ``{"status": "ok", "version", "clients"}``;
-- ``POST /api/synthesize``: a JSON run configuration, an object (the TOML's keys) ->
-  ``audio/wav``, the bytes ``synth run`` writes to audio.wav for the same configuration; a bad
-  one gets 400 and the one-line message ``synth run`` prints for it;
-- ``POST /api/emg?name=FILE.EXT[&channels=..][&kind=..][&rate=..]``: an EMG file as the body, read
-  by the CLI's readers from a private temporary file that is removed at once; answers the
-  activations (for the page's traces) and a token for the WebSocket's ``play_emg``;
-- ``WS /ws``: one live larynx per connection (synth.studio.live.LiveSynth), see :func:`stream`.
+Routes (docs/studio.md, "For scripts"): ``GET /`` and ``GET /static/NAME``, the page (with the
+start state of :func:`page_state`) and its scripts, packaged files read once at start (nothing
+else of the file system is served); ``GET /api/health``; ``POST /api/synthesize`` (a JSON run
+configuration -> the audio.wav ``synth run`` writes for it: :func:`api_scenario`,
+:func:`render_wav`); ``POST /api/emg?name=FILE.EXT`` (:func:`read_emg_upload`); ``WS /ws``, one
+live larynx per connection (:func:`stream`).
 
 Security: the server binds to loopback unless told otherwise (synth.cli warns then); every HTTP
 and WebSocket request must carry a Host of this server (against DNS rebinding) and, if it has an
@@ -35,7 +27,6 @@ import json
 import math
 import os
 import secrets
-import shutil
 import tempfile
 import threading
 import time
@@ -139,10 +130,9 @@ class Gone(Exception):
 def allowed_hosts(host: str, port: int, extra=()) -> set:
     """The Host headers this server answers: loopback names with the port, the bound host's, and
     any given with --allow-host."""
-    names = {"127.0.0.1", "localhost", "[::1]"}
+    names = {"127.0.0.1", "localhost", "[::1]", *extra}
     if host not in ("0.0.0.0", "::", ""):
         names.add(f"[{host}]" if ":" in host else host)
-    names |= set(extra)
     return {f"{n}:{port}" for n in names} | ({n for n in names} if port == 80 else set())
 
 
@@ -166,29 +156,28 @@ class GuardMiddleware:
         return None
 
     async def __call__(self, scope, receive, send):
-        if scope["type"] == "http":
-            names = [k.lower() for k, _ in scope.get("headers", [])]
-            if b"transfer-encoding" in names and b"content-length" in names:
-                # RFC 9112, 6.1: a request with both may be an attempt at request smuggling; the
-                # server must close the connection after answering it, so nothing behind it is read
-                body = json.dumps({"error": "request: both Content-Length and Transfer-Encoding; give one"}).encode()
-                await send({"type": "http.response.start", "status": 400,
-                            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
-                                        (b"connection", b"close")]})  # fmt: skip
-                await send({"type": "http.response.body", "body": body})
-                return
-        if scope["type"] in ("http", "websocket"):
-            why = self._refusal(scope)
-            if why is not None:
-                if scope["type"] == "websocket":
-                    await send({"type": "websocket.close", "code": 1008, "reason": why[:120]})
-                    return
-                body = json.dumps({"error": why}).encode()
-                await send({"type": "http.response.start", "status": 403,
-                            "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})  # fmt: skip
-                await send({"type": "http.response.body", "body": body})
-                return
+        names = [k.lower() for k, _ in scope.get("headers", [])]
+        if scope["type"] == "http" and b"transfer-encoding" in names and b"content-length" in names:
+            # RFC 9112, 6.1: a request with both may be an attempt at request smuggling; the
+            # server must close the connection after answering it, so nothing behind it is read
+            return await _refuse(send, 400, "request: both Content-Length and Transfer-Encoding; give one", close=True)
+        why = self._refusal(scope) if scope["type"] in ("http", "websocket") else None
+        if why is not None and scope["type"] == "websocket":
+            return await send({"type": "websocket.close", "code": 1008, "reason": why[:120]})
+        if why is not None:
+            return await _refuse(send, 403, why)
         await self.app(scope, receive, send)
+
+
+async def _refuse(send, status: int, why: str, *, close: bool = False) -> None:
+    """Answer an HTTP request with ``{"error": why}`` before the app sees it (and, with ``close``,
+    close the connection after it)."""
+    body = json.dumps({"error": why}).encode()
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]
+    if close:
+        headers.append((b"connection", b"close"))
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
 
 
 async def read_body(request, limit: int, deadline_s: float = BODY_TIMEOUT_S) -> bytes:
@@ -308,20 +297,11 @@ def render_wav(sc, cancel=None) -> bytes:
     sr = model.sr_Hz
     # as signals.npz holds it (float32), whence audio.wav; a second at a time, not a copy of the run
     chunks = (p[i:i + sr].astype(SIGNAL_DTYPE).astype(np.float64) for i in range(0, p.size, sr))
-    d = tempfile.mkdtemp(prefix="synth-studio-")
-    try:
+    with tempfile.TemporaryDirectory(prefix="synth-studio-", ignore_cleanup_errors=True) as d:
         path = Path(d) / "audio.wav"
         write_wav(path, chunks, peak, sr)
         del p, sink
         return path.read_bytes()
-    finally:
-        shutil.rmtree(d, ignore_errors=True)
-
-
-def synthesize_wav(raw, cancel=None) -> bytes:
-    """A JSON run configuration -> the bytes of the audio.wav that ``synth run`` writes for it
-    (:func:`api_scenario`, :func:`render_wav`)."""
-    return render_wav(api_scenario(raw), cancel)
 
 
 #: the longest safe file name (UTF-8 bytes) an upload is written under (file systems allow 255)
@@ -335,8 +315,7 @@ def _safe_name(name: str) -> str:
         stem, dot, ext = keep.rpartition(".")
         if not dot or len(ext.encode("utf-8")) > 16:
             stem, dot, ext = keep, "", ""
-        while len((stem + dot + ext).encode("utf-8")) > _NAME_BYTES:
-            stem = stem[:-1]
+        stem = stem.encode("utf-8")[: _NAME_BYTES - len((dot + ext).encode("utf-8"))].decode("utf-8", "ignore")
         keep = (stem or "upload") + dot + ext
     return keep
 
@@ -348,9 +327,9 @@ def read_emg_upload(data: bytes, name: str, *, channels=None, kind=None, rate=No
     from ..scenario.core import Scenario
 
     fname = _safe_name(name)
-    d = tempfile.mkdtemp(prefix="synth-studio-emg-")  # 0700: private to this user
-    path = Path(d) / fname
-    try:
+    # a folder of mode 0700 (private to this user), removed with all in it
+    with tempfile.TemporaryDirectory(prefix="synth-studio-emg-", ignore_cleanup_errors=True) as d:
+        path = Path(d) / fname
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -359,8 +338,6 @@ def read_emg_upload(data: bytes, name: str, *, channels=None, kind=None, rate=No
                                      max_duration_s=MAX_UPLOAD_DURATION_S, max_values=MAX_UPLOAD_VALUES)  # fmt: skip
         except SynthError as exc:
             raise type(exc)(str(exc).replace(str(path), fname).replace(d + os.sep, "").replace(d, "")) from None
-    finally:
-        shutil.rmtree(d, ignore_errors=True)
     act = sc.activation
     log = [line.replace(str(path), fname) for line in (sc.emg_activation.log if sc.emg_activation else [])]
     return {"activation": act, "log": log, "name": fname}
@@ -380,12 +357,11 @@ class Studio:
     synthesis API and of the EMG reader."""
 
     def __init__(self, idle_timeout_s: float = IDLE_TIMEOUT_S):
-        self.clients = 0
+        # the live clients, the synthesis requests running or waiting for the slot, the EMG reads
+        self.clients = self.api_requests = self.emg_reads = 0
         self.tables: OrderedDict = OrderedDict()
         self.lock = threading.Lock()
         self.api_slots = asyncio.Semaphore(1)
-        self.api_requests = 0  # running or waiting for the slot
-        self.emg_reads = 0
         self.idle_timeout_s = idle_timeout_s
 
     def keep_table(self, act) -> str:
@@ -433,7 +409,6 @@ class ConnectionGuard:
         self.limit = limit
         self.entries: dict = {}  # protocol -> _Entry, oldest first
         self.handle = None
-        self.dropped = 0
 
     class _Entry:
         __slots__ = ("transport", "waiting_since", "headers_at", "cycle", "stalled_since", "upgraded")
@@ -445,11 +420,6 @@ class ConnectionGuard:
             self.cycle = None
             self.stalled_since = None  # output not drained since
             self.upgraded = False
-
-    @staticmethod
-    def _gone(transport) -> bool:
-        sock = transport.get_extra_info("socket")
-        return sock is None or sock.fileno() < 0
 
     def _state(self, proto, e, now) -> str:
         """'waiting' (for headers, or for the end of a body the response did not wait for),
@@ -493,13 +463,14 @@ class ConnectionGuard:
             del self.entries[proto]
 
     def _prune(self, proto, e) -> bool:
-        if self._gone(e.transport):
+        """Forget a connection whose socket is closed (True)."""
+        sock = e.transport.get_extra_info("socket")
+        if sock is None or sock.fileno() < 0:
             self.entries.pop(proto, None)
             return True
         return False
 
     def _drop(self, proto, e) -> None:
-        self.dropped += 1
         e.transport.abort()
         if not e.upgraded:
             self.entries.pop(proto, None)
@@ -640,11 +611,9 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), idle_
         except Gone:
             return Response(status_code=499)
         try:
-            text = body.decode("utf-8")
+            raw = parse_json(body.decode("utf-8"), "request body")
         except UnicodeDecodeError:
             return error(400, "request body: not UTF-8 text")
-        try:
-            raw = parse_json(text, "request body")
         except SynthError as exc:
             return error(400, message(exc))
         if studio.api_requests >= 1 + API_WAITING:
@@ -681,11 +650,10 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), idle_
         name = q.get("name", "")
         if not name:
             return error(400, "name: give the EMG file's name (its extension chooses the reader)")
-        if len(name) > MAX_NAME_CHARS:
-            return error(400, f"name: {len(name)} characters, over the limit of {MAX_NAME_CHARS}")
-        for key in ("channels", "kind", "rate"):
-            if len(q.get(key, "")) > MAX_QUERY_CHARS:
-                return error(400, f"{key}: {len(q[key])} characters, over the limit of {MAX_QUERY_CHARS}")
+        for key in ("name", "channels", "kind", "rate"):
+            limit = MAX_NAME_CHARS if key == "name" else MAX_QUERY_CHARS
+            if len(q.get(key, "")) > limit:
+                return error(400, f"{key}: {len(q[key])} characters, over the limit of {limit}")
         kind = q.get("kind") or None
         if kind is not None and kind not in ("auto", "raw", "rectified", "envelope"):
             return error(400, f"kind = {_shown(kind)}: choose auto, raw, rectified or envelope")
@@ -772,10 +740,8 @@ async def stream(ws, studio: Studio) -> None:
     from . import live
 
     with studio.lock:
-        if studio.clients >= MAX_CLIENTS:
-            full = True
-        else:
-            full = False
+        full = studio.clients >= MAX_CLIENTS
+        if not full:
             studio.clients += 1
     if full:
         await ws.accept()
@@ -801,12 +767,6 @@ async def stream(ws, studio: Studio) -> None:
 
         session = StreamSession(synth_, tables=table)
 
-        def post(item) -> None:
-            """An item for the sender, from the synthesis thread (counted in session.outstanding)."""
-            with cond:
-                session.outstanding += 1
-            loop.call_soon_threadsafe(outbox.put_nowait, item)
-
         def producer() -> None:
             """The client's synthesis thread: what the session says (a block, a rollback, a wait),
             each block handed to the event loop's sender (the kernel and the posture integration
@@ -828,7 +788,9 @@ async def stream(ws, studio: Studio) -> None:
                 except BaseException as exc:  # noqa: BLE001 -- a fault of ours: the sender raises it, which ends the connection
                     loop.call_soon_threadsafe(outbox.put_nowait, exc)
                     return
-                post(item)
+                with cond:  # an item for the sender, counted in session.outstanding
+                    session.outstanding += 1
+                loop.call_soon_threadsafe(outbox.put_nowait, item)
 
         def wake() -> None:
             with cond:
@@ -910,9 +872,8 @@ async def stream(ws, studio: Studio) -> None:
             stop.set()
             wake()
             await anyio.to_thread.run_sync(thread.join, 10.0)
-            for t in tasks:
-                t.cancel()
             for t in tasks:  # a closed connection ends a task with an error: that is the end, not a fault
+                t.cancel()
                 if t.done() and not t.cancelled():
                     t.exception()
     except WebSocketDisconnect:
@@ -947,18 +908,16 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Tru
     shown = "127.0.0.1" if host in ("0.0.0.0", "::") else (f"[{host}]" if ":" in host else host)
     url = f"http://{shown}:{port}/"
     connections, backlog = connection_limits()
-    guard = ConnectionGuard(connections)
     config = uvicorn.Config(app, log_level=log_level, ws_max_size=MAX_JSON_BYTES, ws_per_message_deflate=False,
-                            http=guarded_protocol(guard), backlog=backlog,
+                            http=guarded_protocol(ConnectionGuard(connections)), backlog=backlog,
                             limit_concurrency=2 * connections,  # a second wall behind the guard: 503 past it
                             timeout_keep_alive=KEEP_ALIVE_S, h11_max_incomplete_event_size=MAX_HEADER_BYTES)  # fmt: skip
-    server = uvicorn.Server(config)
     if open_browser:
         import webbrowser
 
         threading.Timer(1.0, lambda: webbrowser.open(url)).start()
     print(f"synth studio on {url} (Ctrl-C stops it)", flush=True)
     try:
-        server.run(sockets=[sock])
+        uvicorn.Server(config).run(sockets=[sock])
     finally:
         sock.close()

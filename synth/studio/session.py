@@ -203,14 +203,14 @@ class StreamSession:
 
     def _on_played(self, msg) -> tuple[list, bool]:
         n = _count(msg.get("samples"), "played: samples")
-        now = self.clock()
-        self.reported_at = now
+        self.reported_at = now = self.clock()
         replies = []
         if n > self.sent + PLAYED_SLACK_S * self.sr:  # no player plays what it was not sent
             replies.append({"type": "error", "message": f"played: samples = {n} is past the {self.sent} samples "
                                                         f"sent; taken as {self.sent}"})  # fmt: skip
             n = self.sent
-        n = min(n, int(((now - self.t_hello) * PLAYBACK_RATE_MAX + PLAYED_SLACK_S) * self.sr))  # nor faster than its clock
+        # nor faster than its clock
+        n = min(n, int(((now - self.t_hello) * PLAYBACK_RATE_MAX + PLAYED_SLACK_S) * self.sr))
         if n >= self.played:
             self.played = n
             self.played_at = now  # (no wake: the producer's wait already counts the playback on)
@@ -220,8 +220,7 @@ class StreamSession:
         from . import live
 
         new = {}
-        if "seq" in msg:
-            seq = _count(msg["seq"], "set: seq")
+        seq = _count(msg["seq"], "set: seq") if "seq" in msg else self.seq
         if "levels" in msg:
             lv = msg["levels"]
             if not isinstance(lv, dict):
@@ -240,8 +239,7 @@ class StreamSession:
             new["vowel"] = msg["vowel"]
         for key, value in new.items():  # all validated: a bad message changes nothing
             self._want(key, value)
-        if "seq" in msg:
-            self.seq = seq
+        self.seq = seq
         if new:
             self.rollback_due = True
         return [], bool(new)
