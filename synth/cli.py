@@ -114,8 +114,10 @@ def _cmd_run(args) -> int:
     m = res["model"]
     extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     fig = "" if args.no_figure else " figure.png,"
-    print(f"wrote {args.output}/audio.wav, signals.npz,{fig} run.json{extra} "
-          f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)")
+    print(
+        f"wrote {args.output}/audio.wav, signals.npz,{fig} run.json{extra} "
+        f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)"
+    )
     return EXIT_OK
 
 
@@ -163,8 +165,16 @@ def _cmd_compare(args) -> int:
         raise InputError("--recorded-tier names a tier of --recorded-labels FILE.TextGrid")
     from .products.compare import write_compare
 
-    res = write_compare(args.output, args.simulated, args.recorded, warp=args.warp, force=args.force,
-                        span_s=args.span, labels=args.recorded_labels, labels_tier=args.recorded_tier)
+    res = write_compare(
+        args.output,
+        args.simulated,
+        args.recorded,
+        warp=args.warp,
+        force=args.force,
+        span_s=args.span,
+        labels=args.recorded_labels,
+        labels_tier=args.recorded_tier,
+    )
     for w in res["warnings"]:
         print(f"synth compare: warning: {_one_line(w)}", file=sys.stderr)
     print(compare_summary(res))
@@ -214,7 +224,9 @@ def _cmd_sweep(args) -> int:
         print(f"synth: error: every one of the {res['runs']} runs failed (their status in {res['table']}); the first: "
               f"{_one_line(res['first_error'])}", file=sys.stderr)  # fmt: skip
         return EXIT_ERROR
-    print(f"{res['runs']} runs ({res['failed']} failed) in {res['table']}; plots in {args.output}/measures_vs_factors.png")
+    print(
+        f"{res['runs']} runs ({res['failed']} failed) in {res['table']}; plots in {args.output}/measures_vs_factors.png"
+    )
     return EXIT_OK
 
 
@@ -247,8 +259,10 @@ def fit_summary(res: dict) -> str:
     bound = "; ".join(f"{k} = {ps[k]['value']:.4g} is at its {ps[k]['at_bound']} bound "
                       f"{ps[k]['bounds'][ps[k]['at_bound'] == 'high']:g}" for k in res["at_bounds"])  # fmt: skip
     bound = f"; AT A BOUND: {bound} (the best fit may lie beyond it: widen [bounds] in FIT.toml)" if bound else ""
-    return (f"{res['n_evaluations']} evaluations ({res['n_failed']} failed), best objective "
-            f"{res['objective']['total']:.4g}: {fitted}{bound}")
+    return (
+        f"{res['n_evaluations']} evaluations ({res['n_failed']} failed), best objective "
+        f"{res['objective']['total']:.4g}: {fitted}{bound}"
+    )
 
 
 def _cmd_map(args) -> int:
@@ -268,7 +282,9 @@ def _cmd_map(args) -> int:
                            progress=False if args.no_progress else None,
                            echo=lambda line: print(line, file=sys.stderr))  # fmt: skip
     n_phon = sum(c["phonated"] for c in res["cells"])
-    print(f"{n_phon} of {len(res['cells'])} cells phonated ({res['failed']} runs failed); wrote {res['csv']}, {res['png']}")
+    print(
+        f"{n_phon} of {len(res['cells'])} cells phonated ({res['failed']} runs failed); wrote {res['csv']}, {res['png']}"
+    )
     return EXIT_OK
 
 
@@ -310,9 +326,13 @@ def _cmd_bench(args) -> int:
 
     if args.only == "60s":
         res = bench.only_60s(repeat=args.repeat, seconds=args.seconds, figure=not args.no_figure)
-        print(json.dumps(res, indent=2) if args.json else f"the {res['audio_s_60s']:g}-s run"
-              f"{'' if res['figure'] else ' without the figure'}: {res['wall_s_60s']:.2f} s, "
-              f"{res['realtime_factor_60s']:.1f}x realtime (load average {res['load_average']['before'][0]:.1f})")
+        print(
+            json.dumps(res, indent=2)
+            if args.json
+            else f"the {res['audio_s_60s']:g}-s run"
+            f"{'' if res['figure'] else ' without the figure'}: {res['wall_s_60s']:.2f} s, "
+            f"{res['realtime_factor_60s']:.1f}x realtime (load average {res['load_average']['before'][0]:.1f})"
+        )
         return EXIT_OK
     if args.no_figure:
         raise InputError("--no-figure goes with --only 60s")
@@ -322,18 +342,23 @@ def _cmd_bench(args) -> int:
         return EXIT_OK
     print(f"realtime factor, bundled |hi-hi-hi| (2.4 s, outputs written): {res['realtime_factor_hihihi']:.1f}x")
     print(f"realtime factor, {res['audio_s_60s']:g} s of speech (outputs written):  {res['realtime_factor_60s']:.1f}x")
-    print(f"numba compile time (empty cache): {res['compile_s']:.1f} s; cold synth run with warm cache: "
-          f"{res['cold_run_hihihi_s']:.2f} s")
+    print(
+        f"numba compile time (empty cache): {res['compile_s']:.1f} s; cold synth run with warm cache: "
+        f"{res['cold_run_hihihi_s']:.2f} s"
+    )
     print(f"peak memory, {res['audio_s_60s']:g} s to disk: {res['peak_memory_MB']:.0f} MB")
     print("split of the 60 s run: " + ", ".join(f"{k[:-2]} {v:.2f} s" for k, v in res["split_60s_s"].items()))
-    print(f"the 60 s run pipelined {res['wall_s_60s']:.2f} s, serial {res['wall_s_60s_serial']:.2f} s, in memory "
-          f"{res['in_memory_60s_s']:.2f} s: {res['ratio_60s_to_in_memory']:.2f}x the synthesis in memory "
-          f"(load average {res['load_average']['before'][0]:.1f})")
+    print(
+        f"the 60 s run pipelined {res['wall_s_60s']:.2f} s, serial {res['wall_s_60s_serial']:.2f} s, in memory "
+        f"{res['in_memory_60s_s']:.2f} s: {res['ratio_60s_to_in_memory']:.2f}x the synthesis in memory "
+        f"(load average {res['load_average']['before'][0]:.1f})"
+    )
     return EXIT_OK
 
 
-def _output_arguments(p, out_help="output folder (must not exist)", force_help="replace an existing OUT", *,
-                      progress=True) -> None:
+def _output_arguments(
+    p, out_help="output folder (must not exist)", force_help="replace an existing OUT", *, progress=True
+) -> None:
     """-o/--output, --force and (for long work) --no-progress, the same for every subcommand."""
     p.add_argument("-o", "--output", required=True, metavar="OUT", help=out_help)
     p.add_argument("--force", action="store_true", help=force_help)
@@ -354,8 +379,12 @@ def _workers(text: str) -> int:
 
 def _dask_arguments(p) -> None:
     """--workers and --scheduler, the same for every command that runs on Dask."""
-    p.add_argument("--workers", type=_workers, metavar="N", help="local worker processes (default: one per core; "
-                   "at most 4 per core)")
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        metavar="N",
+        help="local worker processes (default: one per core; at most 4 per core)",
+    )
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
 
 
@@ -381,31 +410,52 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = _command(sub, _cmd_posture)
-    p.add_argument("--activate", action="append", metavar="MUSCLE=LEVEL",
-                   help="activation 0..1 of CT, TA, LCA, PCA or IA stepped on at t = 0 (repeatable)")
+    p.add_argument(
+        "--activate",
+        action="append",
+        metavar="MUSCLE=LEVEL",
+        help="activation 0..1 of CT, TA, LCA, PCA or IA stepped on at t = 0 (repeatable)",
+    )
     p.add_argument("--duration", type=float, default=0.3, metavar="S", help="seconds to simulate (default 0.3)")
     p.add_argument("--figure4", action="store_true", help="write OUT/figure4.png (TH2007 Fig. 4) instead")
-    p.add_argument("--parameter-set", default=posture.DEFAULT_SET, choices=sorted(posture.PARAMETER_SETS),
-                   help=f"posture constants (default {posture.DEFAULT_SET})")
-    p.add_argument("--dt", type=float, default=posture.DEFAULT_DT_S, metavar="S", help="RK4 step in s (default %(default)g s)")
+    p.add_argument(
+        "--parameter-set",
+        default=posture.DEFAULT_SET,
+        choices=sorted(posture.PARAMETER_SETS),
+        help=f"posture constants (default {posture.DEFAULT_SET})",
+    )
+    p.add_argument(
+        "--dt", type=float, default=posture.DEFAULT_DT_S, metavar="S", help="RK4 step in s (default %(default)g s)"
+    )
     _output_arguments(p, progress=False)
 
     r = _command(sub, _cmd_run)
     r.add_argument("input", nargs="?", metavar="INPUT", help="EMG file or CONFIG.toml (default: bundled hi-hi-hi)")
     r.add_argument("--config", metavar="CONFIG.toml", help="run configuration for an EMG file ([lungs], [emg], ...)")
-    r.add_argument("--channels", metavar="MUSCLES", help="muscles in channel order, e.g. PCA,CT,TA,LCA (- skips a channel)")
+    r.add_argument(
+        "--channels", metavar="MUSCLES", help="muscles in channel order, e.g. PCA,CT,TA,LCA (- skips a channel)"
+    )
     r.add_argument("--emg-kind", choices=("auto", "raw", "rectified", "envelope"),
                    help="treat the EMG as raw (band-pass, rectify, smooth), rectified (smooth only) or envelopes "
                    "(default auto: guessed from each channel's sign and spectrum; docs/emg.md)")  # fmt: skip
     r.add_argument("--emg-rate", type=float, metavar="HZ", help="EMG sample rate, for files that do not state it")
     r.add_argument("--replay", metavar="RUN.json", help="repeat the run recorded in an earlier OUT/run.json exactly")
-    r.add_argument("--articulation", metavar="PHONES.TextGrid", help="move the tract with the phones of a Praat "
-                   "TextGrid (vowels and stops: docs/articulation.md), on the run's clock")
+    r.add_argument(
+        "--articulation",
+        metavar="PHONES.TextGrid",
+        help="move the tract with the phones of a Praat "
+        "TextGrid (vowels and stops: docs/articulation.md), on the run's clock",
+    )
     r.add_argument("--tier", metavar="NAME", help="the TextGrid's phone tier (default: phones, phone, or the only one)")
     r.add_argument("--phone-table", metavar="TABLE.csv", help="your own label table (label,kind,preset_or_place)")
-    r.add_argument("--threads", type=int, choices=(1, 2), help="2: write the outputs on a second thread while the "
-                   "synthesis goes on (the default on two cores or more); 1: one thread (a cluster's one-core "
-                   "workers). The same files either way")
+    r.add_argument(
+        "--threads",
+        type=int,
+        choices=(1, 2),
+        help="2: write the outputs on a second thread while the "
+        "synthesis goes on (the default on two cores or more); 1: one thread (a cluster's one-core "
+        "workers). The same files either way",
+    )
     r.add_argument("--no-figure", action="store_true", help="write no figure.png (synth figure OUT draws it later)")
     _output_arguments(r)
 
@@ -413,27 +463,50 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("folder", metavar="OUT", help="a folder written by synth run")
 
     c = _command(sub, _cmd_compare)
-    c.add_argument("simulated", metavar="SIMULATED", help="WAV file or synth run output folder (with --batch: a "
-                   "folder of them)")
+    c.add_argument(
+        "simulated", metavar="SIMULATED", help="WAV file or synth run output folder (with --batch: a folder of them)"
+    )
     c.add_argument("recorded", metavar="RECORDED", help="WAV file (with --batch: a folder of them)")
-    c.add_argument("--warp", action="store_true", help="align frame by frame by dynamic time warping (within a "
-                   "Sakoe-Chiba band: the sides' difference plus 10%% of the longer side, at least 1 s); the path is "
-                   "drawn and the sides' speech durations compared (a warning beyond a ratio of 1.5)")
-    c.add_argument("--span", nargs=2, type=float, metavar=("START", "END"), help="compare only this stretch of "
-                   "the recording (s of the recording; its times stay on the recording's axis)")
-    c.add_argument("--recorded-labels", metavar="FILE", help="the recording's labels, a Praat .TextGrid (a tier of "
-                   "phones or of words) or a .lab file: the recorded voiced intervals come from them, and with phones "
-                   "the VOT of every labelled stop (each reported: found, no burst found, no voicing found)")
-    c.add_argument("--recorded-tier", metavar="NAME", help="the TextGrid's tier (default: phones/phone, else "
-                   "words/word, else the only interval tier)")
-    c.add_argument("--batch", action="store_true", help="SIMULATED and RECORDED are folders, paired by file stem "
-                   "(run folders by name); writes OUT/compare.csv, a row per stem, and OUT/pairs/STEM.json; a "
-                   "recording's STEM.TextGrid or STEM.lab beside it are its labels")
+    c.add_argument(
+        "--warp",
+        action="store_true",
+        help="align frame by frame by dynamic time warping (within a "
+        "Sakoe-Chiba band: the sides' difference plus 10%% of the longer side, at least 1 s); the path is "
+        "drawn and the sides' speech durations compared (a warning beyond a ratio of 1.5)",
+    )
+    c.add_argument(
+        "--span",
+        nargs=2,
+        type=float,
+        metavar=("START", "END"),
+        help="compare only this stretch of the recording (s of the recording; its times stay on the recording's axis)",
+    )
+    c.add_argument(
+        "--recorded-labels",
+        metavar="FILE",
+        help="the recording's labels, a Praat .TextGrid (a tier of "
+        "phones or of words) or a .lab file: the recorded voiced intervals come from them, and with phones "
+        "the VOT of every labelled stop (each reported: found, no burst found, no voicing found)",
+    )
+    c.add_argument(
+        "--recorded-tier",
+        metavar="NAME",
+        help="the TextGrid's tier (default: phones/phone, else words/word, else the only interval tier)",
+    )
+    c.add_argument(
+        "--batch",
+        action="store_true",
+        help="SIMULATED and RECORDED are folders, paired by file stem "
+        "(run folders by name); writes OUT/compare.csv, a row per stem, and OUT/pairs/STEM.json; a "
+        "recording's STEM.TextGrid or STEM.lab beside it are its labels",
+    )
     _output_arguments(c, progress=False)
 
     w = _command(sub, _cmd_sweep)
     w.add_argument("experiment", metavar="EXPERIMENT.toml")
-    _output_arguments(w, "output folder (resumed if it holds this experiment)", "replace an OUT that holds another experiment")
+    _output_arguments(
+        w, "output folder (resumed if it holds this experiment)", "replace an OUT that holds another experiment"
+    )
     _dask_arguments(w)
 
     v = _command(sub, _cmd_map)
@@ -449,7 +522,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     ft = _command(sub, _cmd_fit)
     ft.add_argument("target", metavar="TARGET", help="recorded WAV, or synth run output folder")
-    ft.add_argument("--emg", metavar="EMG_FILE", help="the EMG recorded with TARGET (or \"bundled\")")
+    ft.add_argument("--emg", metavar="EMG_FILE", help='the EMG recorded with TARGET (or "bundled")')
     ft.add_argument("--config", metavar="FIT.toml", help="parameters, bounds, weights (default: synth.fit.config's)")
     _output_arguments(ft, "output folder (built in OUT.partial, which a fit started again resumes)")
     _dask_arguments(ft)
@@ -457,12 +530,20 @@ def build_parser() -> argparse.ArgumentParser:
     st = _command(sub, _cmd_studio)
     st.add_argument("--port", type=int, default=8765, help="TCP port (default 8765)")
     st.add_argument("--host", help="address to listen on (default 127.0.0.1, this machine only; warns otherwise)")
-    st.add_argument("--allow-host", action="append", metavar="NAME",
-                    help="another Host name the page may be reached by (with --host; repeatable)")
+    st.add_argument(
+        "--allow-host",
+        action="append",
+        metavar="NAME",
+        help="another Host name the page may be reached by (with --host; repeatable)",
+    )
     st.add_argument("--no-browser", action="store_true", help="do not open the page in a browser")
-    st.add_argument("--idle-timeout", type=float, default=30.0, metavar="SECONDS",
-                    help="close a live page that reports no playback for this long (default 30 s, at most 60; "
-                    "lower it for tests)")
+    st.add_argument(
+        "--idle-timeout",
+        type=float,
+        default=30.0,
+        metavar="SECONDS",
+        help="close a live page that reports no playback for this long (default 30 s, at most 60; lower it for tests)",
+    )
 
     b = _command(sub, _cmd_bench)
     b.add_argument("--json", action="store_true", help="print JSON")

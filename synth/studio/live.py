@@ -82,7 +82,9 @@ def check_inputs(levels: dict | None = None, p_lung_Pa=None, vowel=None) -> None
         raw["vowel"] = vowel
     cfgmod.resolve(raw)
     if p_lung_Pa is not None and p_lung_Pa > MAX_P_LUNG_PA:
-        raise InputError(f"lungs.pressure_Pa = {p_lung_Pa!r} Pa is outside the studio's range [0, {MAX_P_LUNG_PA:g}] Pa")
+        raise InputError(
+            f"lungs.pressure_Pa = {p_lung_Pa!r} Pa is outside the studio's range [0, {MAX_P_LUNG_PA:g}] Pa"
+        )
 
 
 def start_settings() -> dict:
@@ -114,7 +116,7 @@ def _is_number(v) -> bool:
 
 def _short(v, limit: int = 40) -> str:
     r = repr(v)
-    return r if len(r) <= limit else r[:limit - 3] + "..."
+    return r if len(r) <= limit else r[: limit - 3] + "..."
 
 
 def _model(vowel: str, sr_Hz: int, seed: int):
@@ -150,7 +152,7 @@ class _LiveSink:
         self.block = {k: out[r, :n].copy() for k, r in self.ROWS.items()}
         m = min(n, self.n_ring)
         self.ring[:, :-m] = self.ring[:, m:]
-        self.ring[:, -m:] = out[list(self.ROWS.values()), n - m:n]
+        self.ring[:, -m:] = out[list(self.ROWS.values()), n - m : n]
         self.filled = min(self.n_ring, self.filled + m)
         rows = {"CT": SK.O_CT, "TA": SK.O_TA, "LCA": SK.O_LCA, "PCA": SK.O_PCA, "IA": SK.O_IA}
         self.activation = out[[rows[m] for m in posture.MUSCLES], n - 1].copy()  # in posture.MUSCLES order
@@ -219,8 +221,16 @@ def top_view(params: posture.PostureParams, state: np.ndarray) -> dict:
 class LiveSynth:
     """One client's live larynx: held inputs, changed between blocks, the state carried over."""
 
-    def __init__(self, *, vowel: str = START_VOWEL, levels: dict | None = None, p_lung_Pa: float = DEFAULT_P_LUNG_PA,
-                 sr_Hz: int = 44100, seed: int = 1, block_s: float = BLOCK_S):
+    def __init__(
+        self,
+        *,
+        vowel: str = START_VOWEL,
+        levels: dict | None = None,
+        p_lung_Pa: float = DEFAULT_P_LUNG_PA,
+        sr_Hz: int = 44100,
+        seed: int = 1,
+        block_s: float = BLOCK_S,
+    ):
         lv = {**MODAL, **(levels or {})}
         check_inputs(lv, p_lung_Pa, vowel)
         self.sr = int(sr_Hz)
@@ -325,12 +335,12 @@ class LiveSynth:
             "block_contact_max_mm2": float(np.max(s.block["contact"]) * 1e6),
         }
         if self.blocks % self.views_every == 0:  # what the page draws, at some 17 frames a second
-            ring = s.ring[:, -s.filled:]
+            ring = s.ring[:, -s.filled :]
             n_f0 = int(F0_WINDOW_S * self.sr)
             n_tr = int(TRACE_S * self.sr)
             d = TRACE_DECIMATE
             info["f0_Hz"] = running_f0_Hz(ring[1, -n_f0:], ring[3, -n_f0:], self.sr)
-            info["spl_dB"] = spl_dB(ring[0, -int(SPL_WINDOW_S * self.sr):])
+            info["spl_dB"] = spl_dB(ring[0, -int(SPL_WINDOW_S * self.sr) :])
             info["traces"] = {
                 "dt_s": d / self.sr,
                 "area_mm2": np.round(ring[1, -n_tr::d] * 1e6, 4).tolist(),
@@ -385,8 +395,10 @@ def settings_config(settings: dict, duration_s: float = 1.0, sr_Hz: int = 44100,
 
 def settings_toml(settings: dict, duration_s: float = 1.0, sr_Hz: int = 44100) -> str:
     """Save: the held inputs as a TOML that ``synth run CONFIG.toml -o OUT`` reproduces."""
-    return toml_text(settings_config(settings, duration_s, sr_Hz),
-                     "synth studio: the settings held on the page (synth run THIS.toml -o OUT)")
+    return toml_text(
+        settings_config(settings, duration_s, sr_Hz),
+        "synth studio: the settings held on the page (synth run THIS.toml -o OUT)",
+    )
 
 
 class Recorder:

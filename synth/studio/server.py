@@ -296,7 +296,7 @@ def render_wav(sc, cancel=None) -> bytes:
     peak = max(float(np.max(p)), -float(np.min(p)))  # as results.taps.PeakTap: the peak of the float64 signal
     sr = model.sr_Hz
     # as signals.npz holds it (float32), whence audio.wav; a second at a time, not a copy of the run
-    chunks = (p[i:i + sr].astype(SIGNAL_DTYPE).astype(np.float64) for i in range(0, p.size, sr))
+    chunks = (p[i : i + sr].astype(SIGNAL_DTYPE).astype(np.float64) for i in range(0, p.size, sr))
     with tempfile.TemporaryDirectory(prefix="synth-studio-", ignore_cleanup_errors=True) as d:
         path = Path(d) / "audio.wav"
         write_wav(path, chunks, peak, sr)
@@ -683,7 +683,8 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), idle_
                 return Response(status_code=499)
             try:
                 res = await anyio.to_thread.run_sync(
-                    lambda: read_emg_upload(data, name, channels=q.get("channels") or None, kind=kind, rate=rate))
+                    lambda: read_emg_upload(data, name, channels=q.get("channels") or None, kind=kind, rate=rate)
+                )
             except SynthError as exc:
                 return error(400, message(exc))
         finally:
@@ -842,7 +843,9 @@ async def stream(ws, studio: Studio) -> None:
                     await ws.send_json({"type": "error", "message": "message: expected JSON text, got binary"})
                     continue
                 if len(text) > MAX_JSON_BYTES:
-                    await ws.send_json({"type": "error", "message": f"message over the limit of {MAX_JSON_BYTES} bytes"})
+                    await ws.send_json(
+                        {"type": "error", "message": f"message over the limit of {MAX_JSON_BYTES} bytes"}
+                    )
                     continue
                 msg = None
                 try:
@@ -883,8 +886,15 @@ async def stream(ws, studio: Studio) -> None:
             studio.clients -= 1
 
 
-def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = True, allow_hosts=(),
-          log_level: str = "warning", idle_timeout_s: float = IDLE_TIMEOUT_S) -> None:
+def serve(
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    *,
+    open_browser: bool = True,
+    allow_hosts=(),
+    log_level: str = "warning",
+    idle_timeout_s: float = IDLE_TIMEOUT_S,
+) -> None:
     """Run the studio until Ctrl-C.  ``idle_timeout_s``: a live client that reports no playback
     for this long is closed (IDLE_TIMEOUT_S; at most MAX_IDLE_TIMEOUT_S; lower for tests)."""
     import uvicorn
@@ -895,7 +905,9 @@ def serve(host: str = "127.0.0.1", port: int = 8765, *, open_browser: bool = Tru
         raise InputError(f"--port {port!r}: expected a TCP port, 1..65535")
     ok = isinstance(idle_timeout_s, (int, float)) and not isinstance(idle_timeout_s, bool)
     if not (ok and 0.5 <= idle_timeout_s <= MAX_IDLE_TIMEOUT_S):
-        raise InputError(f"--idle-timeout {idle_timeout_s!r} s is outside the allowed range [0.5, {MAX_IDLE_TIMEOUT_S:g}] s")
+        raise InputError(
+            f"--idle-timeout {idle_timeout_s!r} s is outside the allowed range [0.5, {MAX_IDLE_TIMEOUT_S:g}] s"
+        )
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
