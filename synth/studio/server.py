@@ -706,7 +706,6 @@ def make_app(*, host: str = "127.0.0.1", port: int = 8765, allow_hosts=(), idle_
         WebSocketRoute("/ws", ws_endpoint),
     ]
     app = Starlette(routes=routes, lifespan=lifespan)
-    app.state.studio = studio
     return GuardMiddleware(app, allowed_hosts(host, port, allow_hosts))
 
 

@@ -230,13 +230,11 @@ class StreamSession:
             merged = {**base, **{str(k).upper(): v for k, v in lv.items()}}
             live.check_inputs(levels=merged)
             new["levels"] = merged
-        if "p_lung_Pa" in msg:
-            live.check_inputs(p_lung_Pa=msg["p_lung_Pa"])
-            new["p_lung_Pa"] = msg["p_lung_Pa"]
-        if "vowel" in msg:
-            refuse_paths({"vowel": msg["vowel"]})
-            live.check_inputs(vowel=msg["vowel"])
-            new["vowel"] = msg["vowel"]
+        for key in ("p_lung_Pa", "vowel"):
+            if key in msg:
+                refuse_paths({key: msg[key]})  # (a vowel must name a preset, not a file)
+                live.check_inputs(**{key: msg[key]})
+                new[key] = msg[key]
         for key, value in new.items():  # all validated: a bad message changes nothing
             self._want(key, value)
         self.seq = seq
