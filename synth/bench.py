@@ -166,8 +166,7 @@ def only_60s(repeat: int = 3, seconds: float = 60.0, figure: bool = True) -> dic
         emg = _tiled_emg(tmpp / "emg60.csv", repeats=int(np.ceil(seconds / 2.4)))
         cfg = _config_60s(tmpp / "cfg60.toml", seconds)
         load0 = os.getloadavg()
-        _time_run(emg, cfg, tmpp / "long", figure=figure)
-        runs = [_time_run(emg, cfg, tmpp / "long", figure=figure) for _ in range(repeat)]
+        runs = [_time_run(emg, cfg, tmpp / "long", figure=figure) for _ in range(repeat + 1)][1:]  # after a warm-up
     wall, split = _median(runs)
     return {"wall_s_60s": wall, "realtime_factor_60s": seconds / wall, "audio_s_60s": seconds, "figure": figure,
             "runs_60s_s": [r[0] for r in runs], "split_60s_s": split,

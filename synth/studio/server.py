@@ -453,13 +453,11 @@ class ConnectionGuard:
         self._drop(proto, self.entries[proto])
 
     def upgraded(self, proto) -> None:
-        e = self.entries.get(proto)
-        if e is not None:
-            e.upgraded = True
+        if proto in self.entries:
+            self.entries[proto].upgraded = True
 
     def closed(self, proto) -> None:
-        e = self.entries.get(proto)
-        if e is not None and not e.upgraded:  # (an upgraded one's socket is the WebSocket's now)
+        if proto in self.entries and not self.entries[proto].upgraded:  # (an upgraded one's socket is the WebSocket's)
             del self.entries[proto]
 
     def _prune(self, proto, e) -> bool:
