@@ -15,6 +15,7 @@ from pathlib import Path
 import psutil  # a dependency of distributed
 import pytest
 
+from synth.results.io import write_csv_table
 from synth.sweep import experiments
 
 SYNTH = [sys.executable, "-m", "synth"]
@@ -61,8 +62,8 @@ def _undisturbed_table(exp_path, table: Path) -> None:
     rows = {}
     for run in experiments.design_runs(exp):
         row = experiments.run_one(exp, run)
-        rows[run["run_id"]] = {c: experiments._fmt(row.get(c, "")) for c in cols}
-    experiments._write_table(table, cols, rows)
+        rows[run["run_id"]] = {c: experiments.csv_field(row.get(c, "")) for c in cols}
+    write_csv_table(table, cols, rows)
 
 
 @pytest.mark.slow

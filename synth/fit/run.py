@@ -17,17 +17,18 @@ from __future__ import annotations
 import contextlib
 import csv
 import hashlib
+import itertools
 import json
 import math
 import os
 import shutil
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import InputError, SynthError
+from ..sweep.experiments import _client, check_dask_options, csv_field
 from . import config as fitcfg
 from . import objective as obj
 
@@ -86,12 +87,6 @@ class _OwnRandomState:
             np.random.set_state(outer)
 
 
-def _fmt(v):
-    if isinstance(v, (float, np.floating)):
-        return "" if math.isnan(v) else repr(float(v))
-    return str(v)
-
-
 def columns(params: list) -> list:
     return (["eval", "generation", "member"] + [p["name"] for p in params] + [f"u:{p['name']}" for p in params]
             + ["objective"] + list(obj.TERMS) + [f"raw_{k}" for k in obj.TERMS] + ["missed_intervals", "status"])
@@ -117,18 +112,9 @@ def _read_log(path: Path, cols: list) -> dict:
     return rows
 
 
-def _write_log(path: Path, cols: list, rows: dict) -> None:
-    from ..results.io import write_csv_table
-
-    write_csv_table(path, cols, rows)
-
-
 def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
     with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 # --- the problem --------------------------------------------------------------------------------
@@ -165,27 +151,17 @@ def _emg_problem(fit: dict, emg: str, rec, absolute: bool):
     return problem, params, sc
 
 
-def _score_problem(fit: dict, rec, absolute: bool, duration_s: float):
-    from . import score
-
-    problem, params = score.problem(fit, rec, duration_s)
-    problem.update(weights=fit["weights"], absolute=absolute)
-    return problem, params, None
-
-
 # --- the fit -------------------------------------------------------------------------------------
 def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None, force=False, progress=None,
             echo=print) -> dict:
     """``synth fit``: see the module docstring and docs/fitting.md.  Returns fit.json's content."""
     from ..measures import compare
-    from ..sweep.experiments import _client, check_dask_options
+    from ..results.io import check_output_folder
 
     t0 = time.perf_counter()
     check_dask_options(workers, scheduler)  # before the target is analysed
     fit = fitcfg.load(config)
     out = Path(out)
-    from ..results.io import check_output_folder
-
     check_output_folder(out, force)  # refused now, before the work, if --force may not replace it
     if emg is not None and fit["span_s"] is not None:
         raise InputError(f"{fit['origin']}: span_s cuts a recording fitted without EMG; with --emg the target and "
@@ -199,17 +175,15 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
     if emg is not None:
         problem, params, base_sc = _emg_problem(fit, emg, rec, absolute)
     else:
-        problem, params, base_sc = _score_problem(fit, rec, absolute, x.size / sr)
+        from . import score
+
+        problem, params = score.problem(fit, rec, x.size / sr)
+        problem.update(weights=fit["weights"], absolute=absolute)
+        base_sc = None
     problem["pitch_range_Hz"] = pitch_range_Hz
-    client_box = _client(workers, scheduler, caller="run_fit")
-    starter = threading.Thread(target=client_box.start, daemon=True)  # Dask starts while OUT is set up
-    starter.start()
-    try:
-        return _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, starter, force=force,
-                    progress=progress, echo=echo, t0=t0)  # fmt: skip
-    finally:
-        starter.join()
-        client_box.stop()
+    with _client(workers, scheduler, caller="run_fit") as client_box:  # Dask starts while OUT is set up
+        return _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, progress=progress, echo=echo,
+                    t0=t0)  # fmt: skip
 
 
 def _digest(fit, problem, params, target, emg) -> str:
@@ -222,13 +196,11 @@ def _digest(fit, problem, params, target, emg) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, starter, *, force, progress, echo, t0):
+def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, progress, echo, t0):
     import cma
 
     from ..engine.progress import Progress
-    from ..results.io import write_json
-
-    from ..results.io import PACKAGE, resumable_partial
+    from ..results.io import PACKAGE, replace_folder, resumable_partial, write_csv_table, write_json
 
     digest = _digest(fit, problem, params, target, emg)
     partial = resumable_partial(out, "fit_state.json", lambda d: d["digest"] == digest)  # resume only the same fit
@@ -237,7 +209,7 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
     cols = columns(params)
     log_path = partial / "evaluations.csv"
     logged = _read_log(log_path, cols)
-    _write_log(log_path, cols, logged)
+    write_csv_table(log_path, cols, logged)
     names = [p["name"] for p in params]
     lo = np.array([p["low"] for p in params])
     hi = np.array([p["high"] for p in params])
@@ -281,7 +253,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                     todo.append(i)
             if todo:
                 if client is None:
-                    starter.join()
                     client = client_box.get()
                     n_workers = len(client.scheduler_info().get("workers", {}))
                     target_future = client.scatter(rec, broadcast=True)
@@ -301,7 +272,7 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                     k = gen * pop + i
                     row = {"eval": k, "generation": gen, "member": i, **values,
                            **{f"u:{nm}": float(U[i][j]) for j, nm in enumerate(names)}, **res}
-                    row = {c: _fmt(row.get(c, "")) for c in cols}
+                    row = {c: csv_field(row.get(c, "")) for c in cols}
                     w.writerow([row[c] for c in cols])
                     f.flush()
                     if time.monotonic() - synced > 1.0:
@@ -326,11 +297,10 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
             with rng.use():
                 es.tell(X, fvals)
     t_end_evals = time.perf_counter()
-    _write_log(log_path, cols, rows)  # in evaluation order: the same bytes resumed or not
+    write_csv_table(log_path, cols, rows)  # in evaluation order: the same bytes resumed or not
     if not rows:
         raise InputError(f"{fit['origin']}: max_evaluations = {fit['max_evaluations']} is less than one "
                          f"generation ({pop}); nothing was evaluated")  # fmt: skip
-    starter.join()
     client_box.stop_in_background()  # the cluster closes while best/ is written (run_fit's stop waits for it)
     result = _finish(fit, problem, params, base_sc, rec, target, emg, partial, rows, es, pop, gen,
                      failed_generation=failed_generation)  # fmt: skip
@@ -342,8 +312,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                         "evaluations_per_s": n_new / evals_s if evals_s > 0 else None}  # fmt: skip
     result["wall_time_s"] = wall
     write_json(partial / "fit.json", result)
-    from ..results.io import replace_folder
-
     replace_folder(partial, out)  # only over a folder synth wrote (docs/reliability.md, "--force")
     return result
 
@@ -418,11 +386,8 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     corr = np.asarray(es.sm.correlation_matrix, dtype=float) if len(params) > 1 else np.ones((1, 1))
     pairs = sorted(((abs(corr[i, j]), i, j) for i in range(len(params)) for j in range(i + 1, len(params))),
                    reverse=True)[:5]  # fmt: skip
-    history = []
-    best_so_far = math.inf
-    for k in sorted(rows):
-        best_so_far = min(best_so_far, float(rows[k]["objective"]))
-        history.append(best_so_far)
+    objectives = [float(rows[k]["objective"]) for k in sorted(rows)]
+    history = list(itertools.accumulate(objectives, min, initial=math.inf))[1:]  # the best so far
     result = {
         "target": str(target),
         "emg": None if emg is None else str(emg),
@@ -464,6 +429,5 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     }
     if problem["kind"] == "score":
         result["score"] = problem["score_info"]
-    png.save(display.plot_fit(rec, sim, history, [float(rows[k]["objective"]) for k in sorted(rows)], result),
-                 folder / "fit.png")
+    png.save(display.plot_fit(rec, sim, history, objectives, result), folder / "fit.png")
     return result

@@ -24,20 +24,13 @@ An experiment file (TOML)::
     [measures]
     max_syllables = 8          # columns for up to this many syllables
 
-Each run's measures come from its own signals (:func:`synth.measures.analysis.run_measures`): voicing
-is made of contact cycles (synth.measures.analysis's module docstring defines onset, offset and the
-devoiced intervals); the contact area is measured as an EGG is (``contact_quotient_25pct``,
-``_35pct`` and ``_3of7``: the median, over the voiced cycles, of the fraction of each cycle above
-that level of the cycle's min-to-max range; ``contact_index_25pct``, ``contact_max_step_1pct``,
-``contact_levels_1pct``: synth.measures.analysis.egg_measures).
-``onset_N_from_adductor_peak_s`` is signed: the onset from its adduction gesture's TA/LCA peak,
-negative where voicing starts before the gesture
-(:func:`synth.measures.analysis.onset_from_gesture`); ``acoustic_onset_s`` is where the sound above
-300 Hz comes within 60 dB of its loudest 10 ms, the start of an /h/'s aspiration
-(:func:`synth.measures.analysis.acoustic_onset_s`).  The table
-``OUT/results.csv`` gains a row as each run finishes; a sweep started again on the same OUT runs
-only the runs that are missing, and at the end the table is rewritten in run order, so the same
-experiment and seed always give the same table, byte for byte.
+Each run's measures are :func:`synth.measures.analysis.run_measures`'s, from its own signals
+(synth.measures.analysis defines them: voicing made of contact cycles, its onsets, offsets and
+devoiced intervals, the EGG-like contact measures, the signed onset from the adduction gesture's
+TA/LCA peak, the acoustic onset).  The table ``OUT/results.csv`` gains a row as each run
+finishes; a sweep started again on the same OUT runs only the runs that are missing, and at the
+end the table is rewritten in run order, so the same experiment and seed always give the same
+table, byte for byte.
 
 A worker that dies mid-sweep (killed, out of memory, a crash in compiled code) costs only time:
 the scheduler gives its tasks to the other workers (and a local cluster's nanny starts it again),
@@ -62,8 +55,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InputError, SynthError
+from ..exceptions import InputError, SynthError, shown
 
+from ..scenario.config import read_toml, shown_value
 from ..scenario.core import FACTOR_NAMES, FACTOR_PREFIXES, check_factor  # noqa: F401  (the factor language)
 
 
@@ -86,23 +80,9 @@ MAX_INT = 2**53
 MAX_SEED = 2**63 - 1
 
 
-def _show(v, limit: int = 60) -> str:
-    """``repr(v)`` shortened for a one-line message; never raises (an integer of hundreds of
-    digits is described, not printed)."""
-    if isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 64:
-        return f"an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
-    if isinstance(v, (list, dict)) and len(v) > 8:
-        return f"a {'list' if isinstance(v, list) else 'table'} of {len(v)} values"
-    try:
-        r = repr(v)
-    except (ValueError, RecursionError):
-        return f"a {type(v).__name__}"
-    return r if len(r) <= limit else f"{r[:limit - 12]}... ({len(r)} characters)"
-
-
 def _key(k) -> str:
     """A key as a message shows it: itself if short printable text, else shortened and quoted."""
-    return k if isinstance(k, str) and k.isprintable() and len(k) <= 80 else _show(k)
+    return k if isinstance(k, str) and k.isprintable() and len(k) <= 80 else shown_value(k)
 
 
 def _whole(v, lo: int, hi: int) -> bool:
@@ -111,8 +91,6 @@ def _whole(v, lo: int, hi: int) -> bool:
 
 def load_experiment(path) -> dict:
     """Read and validate an experiment file; every error names the file and the key."""
-    from ..scenario.config import read_toml
-
     path = Path(path)
     try:
         raw = read_toml(path, "experiment file")
@@ -143,16 +121,16 @@ def _check_level(path, key: str, level) -> None:
             pass
         elif isinstance(v, int):
             if not -MAX_INT <= v <= MAX_INT:
-                raise InputError(f"{path}: {k} = {_show(v)}: outside the whole numbers an experiment may give "
+                raise InputError(f"{path}: {k} = {shown_value(v)}: outside the whole numbers an experiment may give "
                                  f"(magnitude at most 2**53)")  # fmt: skip
         elif isinstance(v, float):
             if not math.isfinite(v):
                 raise InputError(f"{path}: {k} = {v!r}: a level must be a finite number")
         elif isinstance(v, str):
             if len(v) > MAX_TEXT or "\0" in v:
-                raise InputError(f"{path}: {k} = {_show(v)}: a text level is at most {MAX_TEXT} characters, without NUL")
+                raise InputError(f"{path}: {k} = {shown_value(v)}: a text level is at most {MAX_TEXT} characters, without NUL")
         else:
-            raise InputError(f"{path}: {k} = {_show(v)}: a level is a number, a string, true or false (or a list or "
+            raise InputError(f"{path}: {k} = {shown_value(v)}: a level is a number, a string, true or false (or a list or "
                              f"table of those), not a TOML {type(v).__name__}")  # fmt: skip
 
 
@@ -172,12 +150,12 @@ def _base_path(path, key: str, value) -> str:
     """A [base] path, resolved beside the experiment file (InputError if it is no path or absent)."""
     if not isinstance(value, str) or not value or len(value) > MAX_TEXT or "\0" in value:
         also = ' (or "bundled")' if key == "emg" else ""
-        raise InputError(f"{path}: base.{key} = {_show(value)}: give a file's path{also}")
+        raise InputError(f"{path}: base.{key} = {shown_value(value)}: give a file's path{also}")
     try:
         p = (path.parent / value).resolve()
         ok = p.exists()
     except (OSError, RuntimeError) as exc:  # a name too long, a loop of links
-        raise InputError(f"{path}: base.{key}: {_show(value)}: cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+        raise InputError(f"{path}: base.{key}: {shown_value(value)}: cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
     if not ok:
         raise InputError(f"{path}: base.{key}: {p} does not exist")
     return str(p)
@@ -190,10 +168,10 @@ def validate(raw: dict, path) -> dict:
             raise InputError(f"{path}: {_key(k)}: unknown section; allowed: base, design, factors, measures, description")
     for k in ("base", "design", "factors", "measures"):
         if k in raw and not isinstance(raw[k], dict):
-            raise InputError(f"{path}: {k} = {_show(raw[k])}: must be a table ([{k}])")
+            raise InputError(f"{path}: {k} = {shown_value(raw[k])}: must be a table ([{k}])")
     description = raw.get("description", "")
     if not isinstance(description, str) or len(description) > 100 * MAX_TEXT:
-        raise InputError(f"{path}: description = {_show(description)}: must be text (at most {100 * MAX_TEXT} characters)")
+        raise InputError(f"{path}: description = {shown_value(description)}: must be text (at most {100 * MAX_TEXT} characters)")
     base = dict(raw.get("base", {}))
     for k in base:
         if k not in ("emg", "config", "channels", "duration_s"):
@@ -208,26 +186,26 @@ def validate(raw: dict, path) -> dict:
         ch = base["channels"]
         if not ((isinstance(ch, str) and 0 < len(ch) <= MAX_TEXT) or (isinstance(ch, list) and 0 < len(ch) <= 64
                                                                      and all(isinstance(c, str) and 0 < len(c) <= 64 for c in ch))):  # fmt: skip
-            raise InputError(f"{path}: base.channels = {_show(ch)}: give the channels' muscles, e.g. \"PCA,CT,TA,LCA\" "
+            raise InputError(f"{path}: base.channels = {shown_value(ch)}: give the channels' muscles, e.g. \"PCA,CT,TA,LCA\" "
                              f"or [\"PCA\", \"CT\"]")  # fmt: skip
     if "duration_s" in base:
         _check_level(path, "base.duration_s", base["duration_s"])
         if isinstance(base["duration_s"], (bool, str, list, dict)):
-            raise InputError(f"{path}: base.duration_s = {_show(base['duration_s'])}: expected a number (s)")
+            raise InputError(f"{path}: base.duration_s = {shown_value(base['duration_s'])}: expected a number (s)")
     design = dict(raw.get("design", {"type": "grid"}))
     for k in design:
         if k not in ("type", "n", "seed"):
             raise InputError(f"{path}: design.{_key(k)}: unknown key; allowed: n, seed, type")
     if design.get("type", "grid") not in ("grid", "random"):
-        raise InputError(f"{path}: design.type = {_show(design.get('type'))}: choose grid or random")
+        raise InputError(f"{path}: design.type = {shown_value(design.get('type'))}: choose grid or random")
     design.setdefault("type", "grid")
     design.setdefault("seed", 1)
     if not _whole(design["seed"], 0, MAX_SEED):
-        raise InputError(f"{path}: design.seed = {_show(design['seed'])}: a whole number in [0, 2**63 - 1]")
+        raise InputError(f"{path}: design.seed = {shown_value(design['seed'])}: a whole number in [0, 2**63 - 1]")
     if design["type"] == "random":
         n = design.get("n")
         if not _whole(n, 1, MAX_RUNS):
-            raise InputError(f"{path}: design.n = {_show(n)}: a random design needs a whole number of runs in "
+            raise InputError(f"{path}: design.n = {shown_value(n)}: a random design needs a whole number of runs in "
                              f"[1, {MAX_RUNS}]")  # fmt: skip
     factors = raw.get("factors", {})
     if not isinstance(factors, dict) or not factors:
@@ -248,14 +226,14 @@ def validate(raw: dict, path) -> dict:
         ok_range = (design["type"] == "random" and isinstance(levels, dict) and set(levels) == {"min", "max"}
                     and all(isinstance(levels[k], (int, float)) and not isinstance(levels[k], bool) for k in ("min", "max")))
         if not (ok_list or ok_range):
-            raise InputError(f"{path}: factors.{name} = {_show(levels)}: give a list of levels"
+            raise InputError(f"{path}: factors.{name} = {shown_value(levels)}: give a list of levels"
                              f"{' (or {min, max} in a random design)' if design['type'] == 'random' else ''}")
         if ok_range:
             lo, hi = levels["min"], levels["max"]
             _check_level(path, f"factors.{name}.min", lo)
             _check_level(path, f"factors.{name}.max", hi)
             if not (lo < hi and math.isfinite(float(hi) - float(lo))):
-                raise InputError(f"{path}: factors.{name} = {_show(levels)}: min must be less than max, both finite "
+                raise InputError(f"{path}: factors.{name} = {shown_value(levels)}: min must be less than max, both finite "
                                  f"(their difference too)")  # fmt: skip
         else:
             if len(levels) > MAX_LEVELS:
@@ -263,8 +241,8 @@ def validate(raw: dict, path) -> dict:
             for i, v in enumerate(levels):
                 _check_level(path, f"factors.{name}[{i}]", v)
                 if _kind(v) != _kind(levels[0]):  # the first and last levels are checked as runs; the others are alike
-                    raise InputError(f"{path}: factors.{name}[{i}] = {_show(v)}: a {_kind(v)} level among {_kind(levels[0])} levels "
-                                     f"(factors.{name}[0] = {_show(levels[0])})")  # fmt: skip
+                    raise InputError(f"{path}: factors.{name}[{i}] = {shown_value(v)}: a {_kind(v)} level among {_kind(levels[0])} levels "
+                                     f"(factors.{name}[0] = {shown_value(levels[0])})")  # fmt: skip
     if design["type"] == "grid":
         names = sorted(factors)
         count = math.prod(len(factors[k]) for k in names)  # Python integers: exact, never overflows
@@ -279,7 +257,7 @@ def validate(raw: dict, path) -> dict:
             raise InputError(f"{path}: measures.{_key(k)}: unknown key; allowed: max_syllables")
     ms = measures.get("max_syllables", 8)
     if not _whole(ms, 1, 64):
-        raise InputError(f"{path}: measures.max_syllables = {_show(ms)}: a whole number in [1, 64]")
+        raise InputError(f"{path}: measures.max_syllables = {shown_value(ms)}: a whole number in [1, 64]")
     exp = {"base": base, "design": design, "factors": factors, "measures": {"max_syllables": ms},
            "description": raw.get("description", "")}  # fmt: skip
     for f in _extreme_runs(exp):  # the extremes of the design must make valid runs
@@ -290,7 +268,7 @@ def validate(raw: dict, path) -> dict:
 def _extreme_runs(exp: dict) -> list:
     """The factor settings of the design's first and last runs (a grid's last: every factor's
     last level, without building the grid)."""
-    first = first_run(exp)["factors"]
+    first = next(iter_runs(exp))["factors"]
     if exp["design"]["type"] == "grid":
         return [first, {k: v[-1] for k, v in exp["factors"].items()}]
     last = first
@@ -330,10 +308,6 @@ def iter_runs(exp: dict):
             else:
                 f[n] = lv[int(rng.integers(0, len(lv)))]
         yield {"run_id": i, "factors": f}
-
-
-def first_run(exp: dict) -> dict:
-    return next(iter_runs(exp))
 
 
 def design_runs(exp: dict) -> list:
@@ -444,7 +418,7 @@ def _record(rows: list, done: dict, cols, writer) -> int:
         rid = int(row["run_id"])
         if rid in done:
             continue
-        line = [_fmt(row.get(c, "")) for c in cols]
+        line = [csv_field(row.get(c, "")) for c in cols]
         writer.writerow(line)
         done[rid] = dict(zip(cols, line))
         new += 1
@@ -468,9 +442,7 @@ def _gather(client, exp: dict, batches: list, digest: str, on_rows) -> None:
     def submit(b):
         return client.submit(run_batch, exp, b, key=f"synth-runs-{digest[:12]}-{b[0]['run_id']}-{len(b)}", pure=False)
 
-    futures = {}
-    for b in batches:
-        futures[submit(b)] = b
+    futures = {submit(b): b for b in batches}
     pending = as_completed(list(futures))
     for fut in pending:
         batch = futures.pop(fut)
@@ -504,11 +476,13 @@ def columns(exp: dict) -> list:
 def n_stops(exp: dict) -> int:
     """How many full closures (stops) the base configuration's score has: the vot_N_s and
     closure_voicing_N_s columns of results.csv (factors move a stop, never add one)."""
-    cfg = build_run(exp, first_run(exp)["factors"], validate_only=True)[0]
+    cfg = build_run(exp, next(iter_runs(exp))["factors"], validate_only=True)[0]
     return sum(1 for c in cfg.get("constriction", []) if c["area_m2"] == 0.0)
 
 
-def _fmt(v):
+def csv_field(v) -> str:
+    """A value as results.csv (and a fit's evaluations.csv) writes it: true/false, a float's
+    repr ("" for NaN), an integer's digits."""
     if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, (float, np.floating)):
@@ -531,18 +505,12 @@ def run_sweep(exp_path, out, *, workers: int | None = None, scheduler: str | Non
     t0 = time.perf_counter()
     check_dask_options(workers, scheduler)
     exp = load_experiment(exp_path)  # a bad file is refused before a cluster starts (it validates in ~20 ms)
-    client_box = _client(workers, scheduler, caller="run_sweep")
-    starter = threading.Thread(target=client_box.start, daemon=True)  # start Dask while we set up OUT
-    starter.start()
-    try:
-        return _run_sweep(exp_path, exp, out, client_box, starter, force=force, progress=progress, echo=echo, t0=t0)
-    finally:
-        starter.join()
-        client_box.stop()
+    with _client(workers, scheduler, caller="run_sweep") as client_box:  # Dask starts while we set up OUT
+        return _run_sweep(exp_path, exp, out, client_box, force=force, progress=progress, echo=echo, t0=t0)
 
 
-def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo, t0) -> dict:
-    from ..results.io import write_json, write_manifest
+def _run_sweep(exp_path, exp, out, client_box, *, force, progress, echo, t0) -> dict:
+    from ..results.io import write_csv_table, write_json, write_manifest
     from ..engine.progress import Progress
     from ..results.provenance import provenance
 
@@ -575,7 +543,7 @@ def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo
     write_manifest(out, SWEEP_FILES)  # what --force may replace (a sweep is written in place)
     cols = columns(exp)
     if resuming:
-        _write_table(table, cols, done)
+        write_csv_table(table, cols, done)
     runs = [r for r in design_runs(exp) if r["run_id"] not in done]
     echo(f"{len(done)} runs already in {table}; {len(runs)} to run")
     new_file = not table.exists()
@@ -587,7 +555,6 @@ def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo
         t_runs = t_done = time.perf_counter()
         n_workers = 0
         if runs:
-            starter.join()
             client = client_box.get()
             n_workers = len(client.scheduler_info().get("workers", {}))
             t_runs = time.perf_counter()
@@ -604,11 +571,11 @@ def _run_sweep(exp_path, exp, out, client_box, starter, *, force, progress, echo
 
                 _gather(client, exp, batch_runs(runs, n_workers), digest, on_rows)
             t_done = time.perf_counter()
-    _write_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
+    write_csv_table(table, cols, done)  # every run in run order: the same bytes for the same experiment
     from .. import display
     from ..products import png
     # the cluster is no longer needed: it shuts down (mostly waiting on its processes) while the
-    # plots are drawn (client_box.stop, called again by run_sweep whatever happens, waits for it)
+    # plots are drawn (client_box.stop, called again as run_sweep's with block ends, waits for it)
     client_box.stop_in_background()
     png.save(display.plot_sweep(table, exp), Path(out) / "measures_vs_factors.png")
     client_box.stop()
@@ -684,13 +651,6 @@ def _read_done(table: Path, n_runs: int) -> dict:
 SWEEP_FILES = ("experiment.json", "results.csv", "results.csv.tmp", "timing.json", "measures_vs_factors.png")
 
 
-def _write_table(table: Path, cols, rows: dict) -> None:
-    """results.csv: every run in run order (:func:`synth.results.io.write_csv_table`)."""
-    from ..results.io import write_csv_table
-
-    write_csv_table(table, cols, rows)
-
-
 #: local worker processes per core at most (``--workers``): a worker is a process of some 200 MB
 #: running one run at a time, so more than a few per core only adds memory and start-up time
 MAX_WORKERS_PER_CORE = 4
@@ -712,21 +672,15 @@ def check_dask_options(workers, scheduler) -> None:
     if workers is not None:
         cap = max_workers()
         if not _whole(workers, 1, cap):
-            raise InputError(f"--workers {_show(workers)}: at most {cap} local workers ({MAX_WORKERS_PER_CORE} per core, "
+            raise InputError(f"--workers {shown_value(workers)}: at most {cap} local workers ({MAX_WORKERS_PER_CORE} per core, "
                              f"{os.cpu_count() or 1} cores; MAX_WORKERS_PER_CORE); for more, start workers on other "
                              f"machines and pass --scheduler (docs/cluster.md)")  # fmt: skip
     if scheduler is not None:
         ok = (isinstance(scheduler, str) and 0 < len(scheduler) <= MAX_ADDRESS_CHARS and scheduler.isascii()
               and scheduler.isprintable() and not any(c.isspace() for c in scheduler))
         if not ok:
-            raise InputError(f"--scheduler {_show(scheduler)}: give a scheduler's address, e.g. tcp://10.0.0.5:8786 "
+            raise InputError(f"--scheduler {shown_value(scheduler)}: give a scheduler's address, e.g. tcp://10.0.0.5:8786 "
                              f"(printable ASCII, at most {MAX_ADDRESS_CHARS} characters)")  # fmt: skip
-
-
-def _address(address) -> str:
-    """A scheduler address as messages show it (a long one shortened)."""
-    a = str(address)
-    return a if len(a) <= 100 else f"{a[:60]}...{a[-20:]} ({len(a)} characters)"
 
 
 def _connect(address: str):
@@ -757,7 +711,7 @@ def _connect(address: str):
     with lock:
         if "client" not in box and "error" not in box:
             box["abandoned"] = True
-            raise InputError(f"cannot reach the Dask scheduler {_address(address)}: it accepted the connection but did not "
+            raise InputError(f"cannot reach the Dask scheduler {shown(address)}: it accepted the connection but did not "
                              f"answer within {SCHEDULER_TIMEOUT_S:g} s (SCHEDULER_TIMEOUT_S)")  # fmt: skip
     if "error" in box:
         raise box["error"]
@@ -766,8 +720,9 @@ def _connect(address: str):
 
 class _client:
     """A Dask client: an existing scheduler, or a local cluster of worker processes, started in
-    a background thread (``start``) so that it comes up while the experiment is validated.  The
-    options are checked when it is made (:func:`check_dask_options`)."""
+    a background thread as its ``with`` block begins (so that it comes up while the caller sets
+    up) and closed as the block ends.  The options are checked when it is made
+    (:func:`check_dask_options`)."""
 
     def __init__(self, workers, scheduler, *, caller: str = "this command"):
         check_dask_options(workers, scheduler)
@@ -777,7 +732,15 @@ class _client:
         self.client = self.cluster = None
         self.error = None
         self._stopping = threading.Lock()
-        self._stopper = None
+        self._starter = self._stopper = None
+
+    def __enter__(self):
+        self._starter = threading.Thread(target=self.start, name="synth-dask-start", daemon=True)
+        self._starter.start()
+        return self
+
+    def __exit__(self, *exc_info):
+        self.stop()
 
     def start(self):
         import logging
@@ -813,18 +776,19 @@ class _client:
         except InputError as exc:
             self.error = exc
         except (OSError, TimeoutError) as exc:
-            self.error = InputError(f"cannot reach the Dask scheduler {_address(self.scheduler)}: "
+            self.error = InputError(f"cannot reach the Dask scheduler {shown(self.scheduler)}: "
                                     f"{' '.join(str(exc).split())[:200]}")  # fmt: skip
         except ValueError as exc:  # an address Dask cannot parse
-            self.error = InputError(f"--scheduler {_address(self.scheduler)}: not an address Dask can reach "
+            self.error = InputError(f"--scheduler {shown(self.scheduler)}: not an address Dask can reach "
                                     f"({' '.join(str(exc).split())[:200]}), e.g. tcp://10.0.0.5:8786")  # fmt: skip
         except Exception as exc:  # noqa: BLE001 -- e.g. worker processes that fail to start
-            where = _address(self.scheduler) if self.scheduler is not None else "(local cluster)"
+            where = shown(self.scheduler) if self.scheduler is not None else "(local cluster)"
             hint = _script_hint() if self.scheduler is None else ""
             self.error = SynthError(f"the Dask cluster {where} did not start: {type(exc).__name__}: "
                                     f"{' '.join(str(exc).split())[:200]}{hint}")  # fmt: skip
 
     def get(self):
+        self._starter.join()
         if self.error is not None:
             raise self.error
         if self.client is None:
@@ -835,7 +799,10 @@ class _client:
         """Close the client and the local cluster, and return once they are closed: idempotent,
         and a call while another thread closes them (:meth:`stop_in_background`) waits for it, so
         that no cluster is left closing when the process exits (Dask's own atexit hook would
-        close it again, concurrently, and fail with a traceback)."""
+        close it again, concurrently, and fail with a traceback).  A client still starting is
+        waited for first."""
+        if self._starter is not None:
+            self._starter.join()
         with self._stopping:
             client, cluster = self.client, self.cluster
             self.client = self.cluster = None
