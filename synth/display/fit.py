@@ -27,25 +27,23 @@ def plot_fit(rec, sim, best_so_far, objectives, result) -> Figure:
     ax.set_title(f"{result['n_evaluations']} evaluations, seed {result['seed']}: {fitted}{more}", fontsize=8)
     ax.legend(fontsize=7, loc="upper right")
     axv = fig.add_subplot(gs[1])
+    axf = fig.add_subplot(gs[2], sharex=axv)
+    axi = fig.add_subplot(gs[3], sharex=axv)
     for row, (side, color, label) in enumerate(((rec, "k", "target"), (sim, "tab:blue", "best fit"))):
         for a, b in side.voiced_intervals_s:
             axv.add_patch(Rectangle((a, 1 - row - 0.4), b - a, 0.8, color=color, alpha=0.6, lw=0))
+        axf.plot(side.frame_t_s, np.where(side.f0_Hz > 0, side.f0_Hz, np.nan), ".", ms=2, color=color, label=label)
+        axi.plot(side.intensity_t_s, side.intensity_dB, color=color, lw=0.8, label=label)
     axv.set_yticks([1, 0], ["target", "best fit"])
     axv.set_ylim(-0.6, 1.6)
     axv.set_ylabel("voiced")
     axv.set_xlim(0, rec.duration_s)
     m = result["measures"]
     axv.set_title(f"voicing agreement {m['voicing_agreement']:.3f}", fontsize=8)
-    axf = fig.add_subplot(gs[2], sharex=axv)
-    axf.plot(rec.frame_t_s, np.where(rec.f0_Hz > 0, rec.f0_Hz, np.nan), ".", ms=2, color="k", label="target")
-    axf.plot(sim.frame_t_s, np.where(sim.f0_Hz > 0, sim.f0_Hz, np.nan), ".", ms=2, color="tab:blue", label="best fit")
     axf.set_ylabel("F0 (Hz)")
     rmse = m["f0_rmse_cents"]
     axf.set_title("F0 RMSE " + ("n/a" if rmse is None else f"{rmse:.0f} cents"), fontsize=8)
     axf.legend(fontsize=7, loc="upper right")
-    axi = fig.add_subplot(gs[3], sharex=axv)
-    axi.plot(rec.intensity_t_s, rec.intensity_dB, color="k", lw=0.8, label="target")
-    axi.plot(sim.intensity_t_s, sim.intensity_dB, color="tab:blue", lw=0.8, label="best fit")
     axi.set_ylabel("intensity (dB)")
     axi.set_xlabel("time on the target's axis (s)")
     axi.set_title(f"intensity r = {m['intensity_correlation']:.3f}"

@@ -58,6 +58,11 @@ def _sweep_groups(v, n_max: int):
     return idx, labels, np.array([num[idx == k].mean() for k in range(used.size)])
 
 
+def _to_box(v, start: float, lo: float, hi: float, size: float):
+    """Data ``v`` in [lo, hi] mapped to a panel's box from ``start`` over ``size`` (figure fraction)."""
+    return start + (np.asarray(v) - lo) / (hi - lo) * size
+
+
 def sweep_panels(rows, exp) -> dict:
     """What the sweep figure draws, from results.csv's ok rows: {"factors": the factors that vary,
     "measures": [(label, key, scale, values)] of the measures that have values and are not
@@ -151,9 +156,7 @@ def plot_sweep(table, exp) -> Figure:
     head_in = 0.15 + 0.17 * len(title) + 0.14 * len(notes) + 0.3  # the title, the notes, the colour factors
     H = 2.0 * n_m + 0.55 + head_in
     fig = figure(W, H, constrained=False, dpi=72)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
-    ax.set_xlim(0, 1)
-    ax.set_ylim(0, 1)
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), xlim=(0, 1), ylim=(0, 1))
     ax.set_axis_off()
     left, right, gap = 0.1, 0.98, 0.012
     bottom, top = 0.55 / H, 1.0 - head_in / H  # under: the ticks and the factor names
@@ -161,7 +164,7 @@ def plot_sweep(table, exp) -> Figure:
     ph = (top - bottom - gap * (n_m - 1)) / n_m
     xlims = [(-0.5, len(t) - 0.5) if t is not None else limits(x) for x, (_, _, t) in zip(xs, xlevels)]
     ylims = [limits(m[3]) for m in measures]
-    frames, dots, segs, marks = [], ([], []), {}, {}
+    frames, dots, segs = [], ([], []), {}
     for i, (label, _, _, y) in enumerate(measures):
         y0 = top - (i + 1) * ph - i * gap
         ya, yb = ylims[i]
@@ -169,15 +172,9 @@ def plot_sweep(table, exp) -> Figure:
             x0 = left + j * (pw + gap)
             xa, xb = xlims[j]
 
-            def fx(v, x0=x0, xa=xa, xb=xb):  # data to the panel's box (figure fraction)
-                return x0 + (np.asarray(v) - xa) / (xb - xa) * pw
-
-            def fy(v, y0=y0, ya=ya, yb=yb):
-                return y0 + (np.asarray(v) - ya) / (yb - ya) * ph
-
             ok = np.isfinite(y) & np.isfinite(xs[j])
-            dots[0].append(fx(xs[j][ok]))
-            dots[1].append(fy(y[ok]))
+            dots[0].append(_to_box(xs[j][ok], x0, xa, xb, pw))
+            dots[1].append(_to_box(y[ok], y0, ya, yb, ph))
             frames.append([(x0, y0), (x0 + pw, y0), (x0 + pw, y0 + ph), (x0, y0 + ph), (x0, y0)])
             centres, xidx, _ = xlevels[j]
             gidx, glabels = (colour_of[j][1], colour_of[j][2]) if j in colour_of else (np.zeros(len(rows), int), [""])
@@ -186,15 +183,13 @@ def plot_sweep(table, exp) -> Figure:
                        for lv in range(len(centres)) if np.any((xidx == lv) & (gidx == g) & np.isfinite(y))]
                 colour = SWEEP_LINE_COLOURS[g % len(SWEEP_LINE_COLOURS)]
                 if pts:
-                    px, py = fx([p[0] for p in pts]), fy([p[1] for p in pts])
+                    px = _to_box([p[0] for p in pts], x0, xa, xb, pw)
+                    py = _to_box([p[1] for p in pts], y0, ya, yb, ph)
                     segs.setdefault(colour, []).append(np.column_stack([px, py]))
-                    marks.setdefault(colour, ([], []))
-                    marks[colour][0].append(px)
-                    marks[colour][1].append(py)
         ax.text(0.012, y0 + ph / 2, label, rotation=90, ha="left", va="center", fontsize=7)
         for v in MaxNLocator(3).tick_values(ya, yb):
             if ya <= v <= yb:
-                yy = y0 + (v - ya) / (yb - ya) * ph
+                yy = _to_box(v, y0, ya, yb, ph)
                 frames.append([(left - 0.004, yy), (left, yy)])
                 ax.text(left - 0.006, yy, f"{v:g}", ha="right", va="center", fontsize=7)
     for j, fac in enumerate(factors):
@@ -209,7 +204,7 @@ def plot_sweep(table, exp) -> Figure:
         else:
             ticks = [(v, f"{v:g}") for v in MaxNLocator(4).tick_values(xa, xb) if xa <= v <= xb]
         for v, text in ticks:
-            xx = x0 + (v - xa) / (xb - xa) * pw
+            xx = _to_box(v, x0, xa, xb, pw)
             frames.append([(xx, bottom - 0.003), (xx, bottom)])
             ax.text(xx, bottom - 0.005, text, ha="center", va="top", fontsize=7)
         ax.text(x0 + pw / 2, bottom - 0.25 / H, fac, ha="center", va="top", fontsize=8)
@@ -227,7 +222,8 @@ def plot_sweep(table, exp) -> Figure:
     ax.plot(np.concatenate(dots[0]), np.concatenate(dots[1]), "o", ms=2.2, color=grey, mec="none")
     for colour, lines in segs.items():
         ax.add_collection(LineCollection(lines, colors=colour, linewidths=1.3))
-        ax.plot(np.concatenate(marks[colour][0]), np.concatenate(marks[colour][1]), "o", ms=3.2, color=colour, mec="none")
+        marks = np.concatenate(lines)  # a marker at each level's mean
+        ax.plot(marks[:, 0], marks[:, 1], "o", ms=3.2, color=colour, mec="none")
     fig.text(0.5, 1.0 - 0.12 / H, "\n".join(title), ha="center", va="top", fontsize=9)
     if notes:
         fig.text(0.5, 1.0 - (0.15 + 0.17 * len(title)) / H, "\n".join(notes), ha="center", va="top", fontsize=7)

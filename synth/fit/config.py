@@ -129,6 +129,15 @@ def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
     return None
 
 
+def _real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite_pair(v) -> bool:
+    """[a, b] of finite numbers."""
+    return isinstance(v, list) and len(v) == 2 and all(_real(x) and math.isfinite(x) for x in v)
+
+
 def _number(raw, key, path, lo, hi, *, integer=False):
     v = raw.get(key, DEFAULTS[key])
     ok = isinstance(v, int) if integer else isinstance(v, (int, float))
@@ -173,15 +182,11 @@ def load(path) -> dict:
         raise InputError(f"{origin}: channels = {ch!r}: muscles in channel order, e.g. \"PCA,CT,TA,LCA\"")
     fit["channels"] = ch
     span = raw.get("span_s")
-    if span is not None and not (isinstance(span, list) and len(span) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in span)
-            and 0 <= span[0] < span[1]):
+    if span is not None and not (_finite_pair(span) and 0 <= span[0] < span[1]):
         raise InputError(f"{origin}: span_s = {span!r}: give [start, end] in s, 0 <= start < end")
     fit["span_s"] = None if span is None else [float(span[0]), float(span[1])]
     pr = raw.get("pitch_range_Hz")
-    if pr is not None and not (isinstance(pr, list) and len(pr) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pr)
-            and PITCH_LIMITS_HZ[0] <= pr[0] and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
+    if pr is not None and not (_finite_pair(pr) and PITCH_LIMITS_HZ[0] <= pr[0] and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
         raise InputError(f"{origin}: pitch_range_Hz = {pr!r}: give [floor, ceiling] in Hz, "
                          f"{PITCH_LIMITS_HZ[0]:g} <= floor, ceiling >= 2 x floor, ceiling <= {PITCH_LIMITS_HZ[1]:g}")
     fit["pitch_range_Hz"] = None if pr is None else [float(pr[0]), float(pr[1])]
@@ -204,20 +209,19 @@ def load(path) -> dict:
             raise InputError(f"{origin}: {sec}: expected a table [{sec}]")
     bounds = {}
     for k, v in raw.get("bounds", {}).items():
-        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                             and math.isfinite(x) for x in v) and v[0] < v[1]):
+        if not (_finite_pair(v) and v[0] < v[1]):
             raise InputError(f"{origin}: bounds.{k} = {v!r}: give [low, high] with low < high")
         bounds[k] = (float(v[0]), float(v[1]))
     start = {}
     for k, v in raw.get("start", {}).items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if not (_real(v) and math.isfinite(v)):
             raise InputError(f"{origin}: start.{k} = {v!r}: a number")
         start[k] = float(v)
     weights = dict(WEIGHTS)
     for k, v in raw.get("weights", {}).items():
         if k not in WEIGHTS:
             raise InputError(f"{origin}: weights.{k}: unknown term; allowed: {', '.join(WEIGHTS)}")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= 1e6):
+        if not (_real(v) and 0 <= v <= 1e6):
             raise InputError(f"{origin}: weights.{k} = {v!r}: a number in [0, 1e6]")
         weights[k] = float(v)
     if not any(weights.values()):
@@ -227,7 +231,7 @@ def load(path) -> dict:
         if k not in SCORE_DEFAULTS:
             raise InputError(f"{origin}: score.{k}: unknown key; allowed: {', '.join(SCORE_DEFAULTS)}")
         lo, hi = (0.005, 0.3) if k == "transition_s" else (0.0, 1.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+        if not (_real(v) and lo <= v <= hi):
             raise InputError(f"{origin}: score.{k} = {v!r}: a number in [{lo:g}, {hi:g}]")
         score[k] = float(v)
     fit.update(bounds=bounds, start=start, weights=weights, score=score)

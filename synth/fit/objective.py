@@ -100,29 +100,27 @@ def floor_mask(side) -> np.ndarray:
     return d >= floor
 
 
-def _level_rms_dB(sim, rec) -> float:
-    """RMS intensity difference over the target's frames above its floor (lag 0)."""
+def _above_floor(sim, rec):
+    """(simulated, target) intensity (dB) at the target's frames above its floor within the
+    simulation's span (lag 0); empty where either has no frames."""
     if not (sim.intensity_t_s.size and rec.intensity_t_s.size):
-        return math.inf
+        return np.zeros(0), np.zeros(0)
     m = floor_mask(rec)
     t = rec.intensity_t_s[m]
     ok = (t >= sim.intensity_t_s[0]) & (t <= sim.intensity_t_s[-1])
-    if not ok.any():
-        return math.inf
-    a = np.interp(t[ok], sim.intensity_t_s, sim.intensity_dB)
-    return float(np.sqrt(np.mean((a - rec.intensity_dB[m][ok]) ** 2)))
+    return np.interp(t[ok], sim.intensity_t_s, sim.intensity_dB), rec.intensity_dB[m][ok]
+
+
+def _level_rms_dB(sim, rec) -> float:
+    """RMS intensity difference over the target's frames above its floor (lag 0)."""
+    a, b = _above_floor(sim, rec)
+    return float(np.sqrt(np.mean((a - b) ** 2))) if a.size else math.inf
 
 
 def intensity_correlation_above_floor(sim, rec) -> float:
     """The intensity contours' correlation over the target's frames above its floor (lag 0)."""
-    if not (sim.intensity_t_s.size and rec.intensity_t_s.size):
-        return float("nan")
-    m = floor_mask(rec)
-    t = rec.intensity_t_s[m]
-    ok = (t >= sim.intensity_t_s[0]) & (t <= sim.intensity_t_s[-1])
-    a = np.interp(t[ok], sim.intensity_t_s, sim.intensity_dB)
-    b = rec.intensity_dB[m][ok]
-    return float(np.corrcoef(a, b)[0, 1]) if ok.sum() > 2 and a.std() > 0 and b.std() > 0 else float("nan")
+    a, b = _above_floor(sim, rec)
+    return float(np.corrcoef(a, b)[0, 1]) if a.size > 2 and a.std() > 0 and b.std() > 0 else float("nan")
 
 
 def measures(sim, rec) -> dict:

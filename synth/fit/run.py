@@ -204,8 +204,7 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
 
     digest = _digest(fit, problem, params, target, emg)
     partial = resumable_partial(out, "fit_state.json", lambda d: d["digest"] == digest)  # resume only the same fit
-    stamp = partial / "fit_state.json"
-    write_json(stamp, {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
+    write_json(partial / "fit_state.json", {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
     cols = columns(params)
     log_path = partial / "evaluations.csv"
     logged = _read_log(log_path, cols)
@@ -215,7 +214,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
     hi = np.array([p["high"] for p in params])
     u0 = (np.array([p["start"] for p in params]) - lo) / (hi - lo)
     rng = _OwnRandomState()
-    n = len(params)
     opts = {"bounds": [0.0, 1.0], "seed": fit["seed"], "tolx": fit["tolerance"], "maxfevals": fit["max_evaluations"],
             "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolflatfitness": 3}  # fmt: skip
     if fit["population"]:
@@ -223,7 +221,7 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
     with rng.use():
         es = cma.CMAEvolutionStrategy(list(u0), fit["sigma0"], opts)
     pop = es.popsize
-    echo(f"fitting {n} parameter(s) ({', '.join(names)}) with CMA-ES, population {pop}, at most "
+    echo(f"fitting {len(params)} parameter(s) ({', '.join(names)}) with CMA-ES, population {pop}, at most "
          f"{fit['max_evaluations']} evaluations; {len(logged)} already in {log_path}")  # fmt: skip
     rows = {}
     n_new = 0
@@ -380,8 +378,6 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     m = obj.measures(sim, rec)
     t = obj.terms(m, sim, rec, absolute=problem["absolute"])
     total = obj.total(t, problem["weights"])
-    lo = np.array([p["low"] for p in params])
-    hi = np.array([p["high"] for p in params])
     stds_u = np.asarray(es.result.stds, dtype=float)
     corr = np.asarray(es.sm.correlation_matrix, dtype=float) if len(params) > 1 else np.ones((1, 1))
     pairs = sorted(((abs(corr[i, j]), i, j) for i in range(len(params)) for j in range(i + 1, len(params))),
@@ -396,7 +392,7 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
         "absolute_level": problem["absolute"],
         "pitch_range_Hz": problem["pitch_range_Hz"],
         "parameters": {p["name"]: {"value": values[p["name"]], "start": p["start"], "bounds": [p["low"], p["high"]],
-                                   "uncertainty": float(stds_u[i] * (hi[i] - lo[i])),
+                                   "uncertainty": float(stds_u[i] * (p["high"] - p["low"])),
                                    "at_bound": at_bound(values[p["name"]], p["low"], p["high"])}
                        for i, p in enumerate(params)},
         "at_bounds": [p["name"] for p in params if at_bound(values[p["name"]], p["low"], p["high"])],

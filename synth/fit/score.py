@@ -77,14 +77,9 @@ def ct_knot_guess(rec) -> list:
     out = []
     for a, b in rec.voiced_intervals_s:
         m = (rec.frame_t_s >= a) & (rec.frame_t_s <= b) & (rec.f0_Hz > 0)
-        f = rec.f0_Hz[m]
-        levels = []
-        for part in np.array_split(f, 3):
-            if part.size == 0 or ref <= 0:
-                levels.append(CT_REF)
-            else:
-                levels.append(float(np.clip(CT_REF + CT_PER_OCTAVE * math.log2(np.median(part) / ref), 0.0, 1.0)))
-        out.append(levels)
+        out.append([CT_REF if part.size == 0 or ref <= 0 else
+                    float(np.clip(CT_REF + CT_PER_OCTAVE * math.log2(np.median(part) / ref), 0.0, 1.0))
+                    for part in np.array_split(rec.f0_Hz[m], 3)])  # fmt: skip
     return out
 
 

@@ -179,12 +179,6 @@ def _dataclass_overrides(section: dict, cls, name: str, origin, extra=()):
     return out
 
 
-def _fold_params(table: dict):
-    from ..engine import folds
-
-    return folds.params_for(table.get("model", folds.DEFAULT), table)
-
-
 def _glottis(section: dict, origin) -> dict:
     """The [glottis] table: the fields of the selected vocal-fold model's Params, and its model
     key where it is given (absent: the body cover, not filled in, so that run.json keeps the
@@ -335,8 +329,10 @@ def resolve(raw: dict, origin: str = "") -> dict:
     cfg["tract"].update(t_over)
     if "emg" in raw:
         cfg["emg"] = emg_processing(raw["emg"], origin).to_table()
+    from ..engine import folds
+
     try:
-        _fold_params(cfg["glottis"])
+        folds.params_for(cfg["glottis"].get("model", folds.DEFAULT), cfg["glottis"])
         tp = tract.TractParams(**{k: v for k, v in cfg["tract"].items() if k != "subglottal"})
     except (glottis.ParameterError, tract.ParameterError) as exc:
         raise InputError(f"{origin + ': ' if origin else ''}{exc}") from None

@@ -4,17 +4,11 @@ Users set any activation of the five muscles from 0 to 1 and any lung pressure; 
 that space must end with finite signals, or stop with :class:`synth.exceptions.SimulationDiverged`
 (the time, the quantity and a hint).  This module builds the runs and runs them, each in a worker
 process under a time limit, so that a run that hangs or crashes its process is recorded as such
-instead of stopping the map:
-
-- :func:`space_points`: the 32 corners, the 80 edge midpoints (one activation at 0.5, the others
-  at 0 or 1) and ``n_random`` points drawn uniformly with a seed;
-- :func:`constant_case`: one point held from t = 0 at a lung pressure, on a vowel and a fold;
-- :func:`step_case`: a corner whose activations (one, or all) jump to the other end of [0, 1]
-  within ``ramp_s`` (a linear ramp) halfway through the run;
-- :func:`run_case`: one run, never raising: its row (status "ok", "diverged" with the time and
-  quantity, "refused" for a configuration the model refuses, "error" for anything else);
-- :func:`run_cases`: many runs in worker processes, each under a time limit (status "timeout" or
-  "crashed" when the worker had to be killed or died).
+instead of stopping the map: the points (:func:`space_points`) held at lung pressures, vowels and
+folds (:func:`constant_cases`) or stepped between corners (:func:`step_cases`), each run's row
+with its status (:func:`run_case`, :func:`run_cases`): "ok", "diverged" (with the time and
+quantity), "refused" (a configuration the model refuses), "error" (anything else), "timeout" or
+"crashed" (its worker had to be killed, or died).
 
 The fold is the glottis's rest length (``glottis.rest_length_m``: 1.6 cm by default, the
 LeTalker male fold; 1.0 cm is Titze & Hunter's (2007) own).  Whether a run phonates is the
@@ -100,13 +94,7 @@ def corners() -> list:
 
 def edge_midpoints() -> list:
     """The 80 midpoints of the cube's edges: one activation at 0.5, the other four at 0 or 1."""
-    out = []
-    for k in range(5):
-        for rest in itertools.product((0.0, 1.0), repeat=4):
-            p = list(rest)
-            p.insert(k, 0.5)
-            out.append(tuple(p))
-    return out
+    return [r[:k] + (0.5,) + r[k:] for k in range(5) for r in itertools.product((0.0, 1.0), repeat=4)]
 
 
 def random_points(n: int, seed: int = SEED) -> list:
@@ -135,14 +123,8 @@ def step_cases(pressure_Pa: float, *, ramp_s: float = 0.01, vowel: str = "i", fo
     at = 0.5 * duration_s
     out = []
     for c in corners():
-        targets = []
-        if every_edge:
-            for k in range(5):
-                t = list(c)
-                t[k] = 1.0 - t[k]
-                targets.append(("step", tuple(t)))
-        targets.append(("step_all", tuple(1.0 - v for v in c)))
-        for kind, t in targets:
+        edges = [("step", c[:k] + (1.0 - c[k],) + c[k + 1:]) for k in range(5)] if every_edge else []
+        for kind, t in edges + [("step_all", tuple(1.0 - v for v in c))]:
             out.append(Case(kind, c, pressure_Pa, vowel, fold_m, duration_s, sample_rate_Hz, step_to=t, step_at_s=at,
                             ramp_s=ramp_s))  # fmt: skip
     return out
@@ -165,8 +147,7 @@ def run_case(case: Case) -> dict:
     from ..scenario import config as cfgmod
     from .voicemap import MAX_STRETCHES, phonates
 
-    row = case.columns()
-    row.update({k: "" for k in MEASURE_COLUMNS})
+    row = _row(case)
     t0 = time.perf_counter()
     try:
         cfg = cfgmod.resolve(case.config(), origin=f"control-space {case.kind} run")
@@ -213,11 +194,9 @@ def _worker(conn, warm: Case | None) -> None:
         return
 
 
-def _failed_row(case: Case, status: str, message: str, run_s: float) -> dict:
-    row = case.columns()
-    row.update({k: "" for k in MEASURE_COLUMNS})
-    row.update(status=status, message=message, run_s=run_s)
-    return row
+def _row(case: Case, status: str = "", message: str = "", run_s="") -> dict:
+    """The case's columns and MEASURE_COLUMNS, blank but for those given."""
+    return {**case.columns(), **{k: "" for k in MEASURE_COLUMNS}, "status": status, "message": message, "run_s": run_s}
 
 
 class _Worker:
@@ -305,7 +284,7 @@ def run_cases(cases, *, workers: int = 1, limit_s: float = LIMIT_S, start_limit_
                         if w.busy is not None:
                             i, t = w.busy
                             w.proc.join(5)
-                            finish(i, _failed_row(cases[i], "crashed", f"the worker process died (exit code "
+                            finish(i, _row(cases[i], "crashed", f"the worker process died (exit code "
                                                   f"{w.proc.exitcode})", now - t))  # fmt: skip
                         replace(w)
                         continue
@@ -317,7 +296,7 @@ def run_cases(cases, *, workers: int = 1, limit_s: float = LIMIT_S, start_limit_
                 elif w.busy is not None and now - w.busy[1] > (cases[w.busy[0]].limit_s or limit_s):
                     i, t = w.busy
                     lim = cases[i].limit_s or limit_s
-                    finish(i, _failed_row(cases[i], "timeout", f"still running after {lim:g} s; killed", now - t))
+                    finish(i, _row(cases[i], "timeout", f"still running after {lim:g} s; killed", now - t))
                     replace(w)
                 elif not w.ready and now - w.started > start_limit_s:
                     raise SynthError(f"a control-space worker did not start within {start_limit_s:g} s")

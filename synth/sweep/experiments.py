@@ -85,6 +85,14 @@ def _key(k) -> str:
     return k if isinstance(k, str) and k.isprintable() and len(k) <= 80 else shown_value(k)
 
 
+def _known_keys(path, section: str, table: dict, allowed, what: str = "key") -> None:
+    """An InputError naming the first key of ``table`` (the part ``section`` of the file) not
+    in ``allowed``."""
+    for k in table:
+        if k not in allowed:
+            raise InputError(f"{path}: {section}{_key(k)}: unknown {what}; allowed: {', '.join(allowed)}")
+
+
 def _whole(v, lo: int, hi: int) -> bool:
     return isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
 
@@ -163,9 +171,7 @@ def _base_path(path, key: str, value) -> str:
 
 def validate(raw: dict, path) -> dict:
     path = Path(path)
-    for k in raw:
-        if k not in ("base", "design", "factors", "measures", "description"):
-            raise InputError(f"{path}: {_key(k)}: unknown section; allowed: base, design, factors, measures, description")
+    _known_keys(path, "", raw, ("base", "design", "factors", "measures", "description"), "section")
     for k in ("base", "design", "factors", "measures"):
         if k in raw and not isinstance(raw[k], dict):
             raise InputError(f"{path}: {k} = {shown_value(raw[k])}: must be a table ([{k}])")
@@ -173,9 +179,7 @@ def validate(raw: dict, path) -> dict:
     if not isinstance(description, str) or len(description) > 100 * MAX_TEXT:
         raise InputError(f"{path}: description = {shown_value(description)}: must be text (at most {100 * MAX_TEXT} characters)")
     base = dict(raw.get("base", {}))
-    for k in base:
-        if k not in ("emg", "config", "channels", "duration_s"):
-            raise InputError(f"{path}: base.{_key(k)}: unknown key; allowed: channels, config, duration_s, emg")
+    _known_keys(path, "base.", base, ("channels", "config", "duration_s", "emg"))
     if "emg" in base and base["emg"] != "bundled":
         base["emg"] = _base_path(path, "emg", base["emg"])
     if "config" in base:
@@ -193,9 +197,7 @@ def validate(raw: dict, path) -> dict:
         if isinstance(base["duration_s"], (bool, str, list, dict)):
             raise InputError(f"{path}: base.duration_s = {shown_value(base['duration_s'])}: expected a number (s)")
     design = dict(raw.get("design", {"type": "grid"}))
-    for k in design:
-        if k not in ("type", "n", "seed"):
-            raise InputError(f"{path}: design.{_key(k)}: unknown key; allowed: n, seed, type")
+    _known_keys(path, "design.", design, ("n", "seed", "type"))
     if design.get("type", "grid") not in ("grid", "random"):
         raise InputError(f"{path}: design.type = {shown_value(design.get('type'))}: choose grid or random")
     design.setdefault("type", "grid")
@@ -252,9 +254,7 @@ def validate(raw: dict, path) -> dict:
                              f"the limit of {MAX_RUNS} runs (MAX_RUNS, as for a random design); give fewer levels, "
                              f"or a random design")  # fmt: skip
     measures = dict(raw.get("measures", {}))
-    for k in measures:
-        if k != "max_syllables":
-            raise InputError(f"{path}: measures.{_key(k)}: unknown key; allowed: max_syllables")
+    _known_keys(path, "measures.", measures, ("max_syllables",))
     ms = measures.get("max_syllables", 8)
     if not _whole(ms, 1, 64):
         raise InputError(f"{path}: measures.max_syllables = {shown_value(ms)}: a whole number in [1, 64]")

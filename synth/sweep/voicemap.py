@@ -142,19 +142,16 @@ def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str |
     from .. import display
     from ..products import png
     from . import experiments
-    from ..results.io import write_json
+    from ..results.io import check_output_folder, replace_folder, resumable_partial, write_json
     from ..results.provenance import provenance
 
     out = Path(out)
     experiments.check_dask_options(workers, scheduler)  # before OUT.partial is made
-    from ..results.io import check_output_folder, resumable_partial
-
     check_output_folder(out, force)  # refused now, before the work, if --force may not replace it
 
     record = {"settings": settings, "provenance": provenance({"command": "map", **settings}, seed=settings["seed"])}
     partial = resumable_partial(out, "map.json", lambda d: d["settings"] == settings)  # resume only the same map
-    stamp = partial / "map.json"
-    write_json(stamp, record)
+    write_json(partial / "map.json", record)
     exp = _write_inputs(settings, partial)
     res = experiments.run_sweep(exp, partial / "sweep", workers=workers, scheduler=scheduler, force=True,
                                 progress=progress, echo=echo)  # fmt: skip
@@ -162,7 +159,5 @@ def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str |
     _write_map_csv(rows, partial / "map.csv")
     png.save(display.plot_voice_map(rows, pressure_Pa=settings["pressure_Pa"], vowel=settings["vowel"],
                                         hold=settings["hold"]), partial / "map.png")  # fmt: skip
-    from ..results.io import replace_folder
-
     replace_folder(partial, out)  # only over a folder synth wrote (docs/reliability.md, "--force")
     return {"cells": rows, "failed": res["failed"], "csv": str(out / "map.csv"), "png": str(out / "map.png")}
