@@ -68,36 +68,32 @@ def default_parameters(recorded_muscles) -> list:
     return out
 
 
+#: the default [low, high] of a parameter from its start value s, by its name, else by its first
+#: part ("gain." for gain.TA); lungs.tilt_Pa_per_s: the base ramp's slope changed by up to 300 Pa/s
+#: either way
+DEFAULT_BOUNDS = {"lungs.scale": lambda s: (0.5, 1.5), "lungs.pressure_Pa": lambda s: (200.0, 3000.0),
+                  "lungs.tilt_Pa_per_s": lambda s: (s - 300.0, s + 300.0), "lungs.onset_s": lambda s: (0.005, 0.2),
+                  "articulation.shift_s": lambda s: (s - 0.1, s + 0.1), "shift_s.": lambda s: (s - 0.08, s + 0.08),
+                  "gain.": lambda s: (0.3 * s, min(10.0, 1.7 * s)), "hold.": lambda s: (0.0, 1.0),
+                  "glottis.": lambda s: (0.7 * s, 1.3 * s) if s > 0 else None,
+                  "tract.": lambda s: (0.7 * s, 1.3 * s) if s > 0 else None}  # fmt: skip
+#: the start value of a parameter that does not come from the base configuration (lungs.tilt_Pa_per_s:
+#: a trend added to the base schedule, none at the start)
+FIXED_STARTS = {"lungs.scale": 1.0, "lungs.tilt_Pa_per_s": 0.0, "articulation.shift_s": 0.0}
+
+
 def default_bounds(name: str, start: float) -> tuple | None:
     """The default [low, high] of parameter ``name`` around its ``start``, or None (give [bounds])."""
-    if name == "lungs.scale":
-        return (0.5, 1.5)
-    if name == "lungs.pressure_Pa":
-        return (200.0, 3000.0)
-    if name == "lungs.tilt_Pa_per_s":  # the base ramp's slope changed by up to 300 Pa/s either way
-        return (start - 300.0, start + 300.0)
-    if name == "lungs.onset_s":
-        return (0.005, 0.2)
-    if name.startswith("shift_s."):
-        return (start - 0.08, start + 0.08)
-    if name.startswith("gain."):
-        return (0.3 * start, min(10.0, 1.7 * start))
-    if name.startswith("hold."):
-        return (0.0, 1.0)
-    if name == "articulation.shift_s":
-        return (start - 0.1, start + 0.1)
-    if name.startswith(("glottis.", "tract.")) and start > 0:
-        return (0.7 * start, 1.3 * start)
-    return None
+    head, dot, _ = name.partition(".")
+    rule = DEFAULT_BOUNDS.get(name) or DEFAULT_BOUNDS.get(head + dot)
+    return rule(start) if rule else None
 
 
 def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
     """The value of factor ``name`` in the resolved base configuration ``cfg`` (None: unknown)."""
     head, _, tail = name.partition(".")
-    if name == "lungs.scale":
-        return 1.0
-    if name == "lungs.tilt_Pa_per_s":  # a trend added to the base schedule: none at the start
-        return 0.0
+    if name in FIXED_STARTS:
+        return FIXED_STARTS[name]
     if name == "lungs.onset_s":
         return float(cfg["lungs"]["onset_s"])
     if name == "lungs.pressure_Pa":
@@ -124,8 +120,6 @@ def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
 
         v = cfg["tract"].get(tail, getattr(tract.TractParams(), tail, None))
         return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-    if name == "articulation.shift_s":
-        return 0.0
     return None
 
 

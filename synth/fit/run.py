@@ -188,10 +188,9 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
 
 def _digest(fit, problem, params, target, emg) -> str:
     t = Path(target)
-    tsig = _sha256(t / "signals.npz") if (t / "signals.npz").exists() else (
-        _sha256(t / "audio.wav") if t.is_dir() else _sha256(t))
+    signal = t / "signals.npz" if (t / "signals.npz").exists() else (t / "audio.wav" if t.is_dir() else t)
     keep = {k: v for k, v in fit.items() if k not in ("origin", "description")}
-    blob = json.dumps({"fit": keep, "problem": problem, "params": params, "target": tsig, "emg": str(emg)},
+    blob = json.dumps({"fit": keep, "problem": problem, "params": params, "target": _sha256(signal), "emg": str(emg)},
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -268,8 +267,8 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
                     i, values = futs[fut]
                     res = fut.result()
                     k = gen * pop + i
-                    row = {"eval": k, "generation": gen, "member": i, **values,
-                           **{f"u:{nm}": float(U[i][j]) for j, nm in enumerate(names)}, **res}
+                    on_unit_scale = {f"u:{nm}": float(U[i][j]) for j, nm in enumerate(names)}
+                    row = {"eval": k, "generation": gen, "member": i, **values, **on_unit_scale, **res}
                     row = {c: csv_field(row.get(c, "")) for c in cols}
                     w.writerow([row[c] for c in cols])
                     f.flush()

@@ -132,8 +132,8 @@ def _write_map_csv(rows: list, path: Path) -> None:
         w = csv.writer(f)
         w.writerow(["CT", "TA", "phonated", "f0_Hz", "f0_contact_Hz", "spl_dB"])
         for c in rows:
-            w.writerow([f"{c['CT']:g}", f"{c['TA']:g}", "true" if c["phonated"] else "false",
-                        *("" if math.isnan(c[k]) else f"{c[k]:.2f}" for k in ("f0_Hz", "f0_contact_Hz", "spl_dB"))])
+            measures = ("" if math.isnan(c[k]) else f"{c[k]:.2f}" for k in ("f0_Hz", "f0_contact_Hz", "spl_dB"))
+            w.writerow([f"{c['CT']:g}", f"{c['TA']:g}", "true" if c["phonated"] else "false", *measures])
 
 
 def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str | None = None, force: bool = False,
