@@ -179,8 +179,8 @@ def plot_sweep(table, exp) -> Figure:
             centres, xidx, _ = xlevels[j]
             gidx, glabels = (colour_of[j][1], colour_of[j][2]) if j in colour_of else (np.zeros(len(rows), int), [""])
             for g in range(len(glabels)):
-                pts = [(centres[lv], float(np.mean(y[(xidx == lv) & (gidx == g) & np.isfinite(y)])))
-                       for lv in range(len(centres)) if np.any((xidx == lv) & (gidx == g) & np.isfinite(y))]
+                at = [(xidx == lv) & (gidx == g) & np.isfinite(y) for lv in range(len(centres))]
+                pts = [(centres[lv], float(np.mean(y[m]))) for lv, m in enumerate(at) if np.any(m)]
                 colour = SWEEP_LINE_COLOURS[g % len(SWEEP_LINE_COLOURS)]
                 if pts:
                     px = _to_box([p[0] for p in pts], x0, xa, xb, pw)
@@ -196,10 +196,10 @@ def plot_sweep(table, exp) -> Figure:
         x0 = left + j * (pw + gap)
         xa, xb = xlims[j]
         centres, _, labels = xlevels[j]
+        few = len(centres) <= 6 and len(set(np.round(centres, 12))) == len(centres)
         if labels is not None:  # text levels
             ticks = [(k, str(t)) for k, t in enumerate(labels)]
-        elif len(centres) <= 6 and len(set(np.round(centres, 12))) == len(centres) and xs[j].size and \
-                np.all(np.isin(xs[j], centres)):  # a few numeric levels: ticked at the levels
+        elif few and xs[j].size and np.all(np.isin(xs[j], centres)):  # a few numeric levels: ticked at the levels
             ticks = [(v, f"{v:g}") for v in centres]
         else:
             ticks = [(v, f"{v:g}") for v in MaxNLocator(4).tick_values(xa, xb) if xa <= v <= xb]

@@ -639,7 +639,8 @@ def _read_done(table: Path, n_runs: int) -> dict:
         with open(table, newline="", encoding="utf-8") as f:
             for r in csv.DictReader(f):
                 rid = r.get("run_id") or ""
-                if r.get("status") and None not in r and rid.isascii() and rid.isdigit() and len(rid) <= 18 and int(rid) < n_runs:
+                whole = rid.isascii() and rid.isdigit() and len(rid) <= 18
+                if r.get("status") and None not in r and whole and int(rid) < n_runs:
                     done[int(rid)] = r
     except (csv.Error, UnicodeDecodeError) as exc:
         raise InputError(f"{table}: damaged, it cannot be resumed ({' '.join(str(exc).split())[:100]}); remove it, "
@@ -676,9 +677,8 @@ def check_dask_options(workers, scheduler) -> None:
                              f"{os.cpu_count() or 1} cores; MAX_WORKERS_PER_CORE); for more, start workers on other "
                              f"machines and pass --scheduler (docs/cluster.md)")  # fmt: skip
     if scheduler is not None:
-        ok = (isinstance(scheduler, str) and 0 < len(scheduler) <= MAX_ADDRESS_CHARS and scheduler.isascii()
-              and scheduler.isprintable() and not any(c.isspace() for c in scheduler))
-        if not ok:
+        ok = isinstance(scheduler, str) and 0 < len(scheduler) <= MAX_ADDRESS_CHARS
+        if not (ok and all("!" <= c <= "~" for c in scheduler)):  # printable ASCII, no spaces
             raise InputError(f"--scheduler {shown_value(scheduler)}: give a scheduler's address, e.g. tcp://10.0.0.5:8786 "
                              f"(printable ASCII, at most {MAX_ADDRESS_CHARS} characters)")  # fmt: skip
 
