@@ -37,9 +37,8 @@ ANALYSIS_SIGNALS = ("t_s", "p_out_Pa")
 
 # --- evaluations (on the workers) -------------------------------------------------------------------
 def simulate(problem: dict, values: dict, signals=ANALYSIS_SIGNALS):
-    """The run of the parameter ``values`` (physical units): (SynthesisResult, the Scenario or
-    None).  With EMG through the sweep's own synth.sweep.experiments.build_run; without, through
-    the parametric score (synth.fit.score)."""
+    """The SynthesisResult of the parameter ``values`` (physical units): with EMG through the
+    sweep's own synth.sweep.experiments.build_run, without through the parametric score (synth.fit.score)."""
     from ..engine import pipeline
 
     if problem["kind"] == "emg":
@@ -72,8 +71,7 @@ def evaluate(problem: dict, target, values: dict) -> dict:
 class _OwnRandomState:
     """pycma draws from numpy's global random state: keep its draws apart from everything else."""
 
-    def __init__(self):
-        self.state = None
+    state = None  # numpy's random state as the optimiser left it (None: not yet used)
 
     @contextlib.contextmanager
     def use(self):
@@ -229,7 +227,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
     with open(log_path, "a", newline="", encoding="utf-8") as f, \
             Progress(fit["max_evaluations"], "fit", enabled=progress, unit="evaluations") as bar:
         w = csv.writer(f)
-        target_future = None
         client = None
         gen = 0
         best = math.inf
@@ -329,8 +326,7 @@ def write_best(problem: dict, base_sc, values: dict, best_dir: Path) -> None:
         return
     from . import score
 
-    sc = score.scenario(problem, values)
-    res = sc.write(best_dir, progress=False)
+    res = score.scenario(problem, values).write(best_dir, progress=False)
     with np.load(best_dir / "signals.npz") as d:
         tr = display.traces({k: d[k] for k in d.files})
     k = problem.get("n_syllables")

@@ -148,9 +148,8 @@ def problem(fit: dict, rec, duration_s: float):
             "duration_s": float(duration_s), "ct_knot_times_s": info["ct_knot_times_s"],
             "pressure_knot_times_s": info["pressure_knot_times_s"], "transition_s": fit["score"]["transition_s"],
             "IA": fit["score"]["IA"], "score_info": info}
-    corners = [{p["name"]: p[s] for p in params} for s in ("low", "high")]
-    for c in corners:  # the corners of the box must make valid runs
-        cfgmod.resolve(_raw(prob, c), fit["origin"])
+    for side in ("low", "high"):  # the corners of the box must make valid runs
+        cfgmod.resolve(_raw(prob, {p["name"]: p[side] for p in params}), fit["origin"])
     return prob, params
 
 

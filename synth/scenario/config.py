@@ -160,22 +160,19 @@ def _dataclass_overrides(section: dict, cls, name: str, origin, extra=()):
         f = fields[k]
         if "range" in f.metadata:
             lo, hi = f.metadata["range"]
-            out[k] = _number(v, f"{name}.{k}", origin, lo, hi, f.metadata["unit"])
+            v = _number(v, f"{name}.{k}", origin, lo, hi, f.metadata["unit"])
         elif f.type in (bool, "bool"):
             if not isinstance(v, bool):
                 raise InputError(f"{_where(origin, name + '.' + k)} = {shown_value(v)}: expected true or false")
-            out[k] = v
         elif isinstance(f.default, tuple):  # e.g. tract.aspiration_band_Hz = [low, high]
             n = len(f.default)
             if not (isinstance(v, (list, tuple)) and len(v) == n):
                 raise InputError(f"{_where(origin, name + '.' + k)} = {shown_value(v)}: expected {n} numbers")
             for i, x in enumerate(v):
                 _number(x, f"{name}.{k}[{i}]", origin, -math.inf, math.inf)
-            out[k] = v
-        else:
-            if isinstance(f.default, str) and not isinstance(v, str):
-                raise InputError(f"{_where(origin, name + '.' + k)} = {shown_value(v)}: expected a string")
-            out[k] = v
+        elif isinstance(f.default, str) and not isinstance(v, str):
+            raise InputError(f"{_where(origin, name + '.' + k)} = {shown_value(v)}: expected a string")
+        out[k] = v
     return out
 
 

@@ -285,7 +285,7 @@ def run_cases(cases, *, workers: int = 1, limit_s: float = LIMIT_S, start_limit_
                             i, t = w.busy
                             w.proc.join(5)
                             finish(i, _row(cases[i], "crashed", f"the worker process died (exit code "
-                                                  f"{w.proc.exitcode})", now - t))  # fmt: skip
+                                           f"{w.proc.exitcode})", now - t))  # fmt: skip
                         replace(w)
                         continue
                     if i == "ready":

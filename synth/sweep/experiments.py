@@ -225,8 +225,8 @@ def validate(raw: dict, path) -> dict:
             raise InputError(f"{path}: factors.{name} and factors.{targets[target]} both set {target}; give it once")
         targets[target] = name
         ok_list = isinstance(levels, list) and levels
-        ok_range = (design["type"] == "random" and isinstance(levels, dict) and set(levels) == {"min", "max"}
-                    and all(isinstance(levels[k], (int, float)) and not isinstance(levels[k], bool) for k in ("min", "max")))
+        min_max = isinstance(levels, dict) and set(levels) == {"min", "max"}
+        ok_range = design["type"] == "random" and min_max and all(_kind(v) == "number" for v in levels.values())
         if not (ok_list or ok_range):
             raise InputError(f"{path}: factors.{name} = {shown_value(levels)}: give a list of levels"
                              f"{' (or {min, max} in a random design)' if design['type'] == 'random' else ''}")
@@ -353,8 +353,7 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
         emg_path = None if base["emg"] == "bundled" else base["emg"]
         sc = Scenario(sources.EmgSource(emg_path, channels=base.get("channels")), raw, origin)
         return sc.config, sc.activation, emg_peaks(sc.emg_activation)
-    cfg = cfgmod.resolve(raw, origin)
-    return cfg, None, emg_peaks(None)
+    return cfgmod.resolve(raw, origin), None, emg_peaks(None)
 
 
 #: the most audio samples one run of a sweep may have (duration_s x sample_rate_Hz): its measures
@@ -719,10 +718,9 @@ def _connect(address: str):
 
 
 class _client:
-    """A Dask client: an existing scheduler, or a local cluster of worker processes, started in
-    a background thread as its ``with`` block begins (so that it comes up while the caller sets
-    up) and closed as the block ends.  The options are checked when it is made
-    (:func:`check_dask_options`)."""
+    """A Dask client (an existing scheduler, or a local cluster of worker processes) started in a
+    background thread as its ``with`` block begins, so that it comes up while the caller sets up,
+    and closed as the block ends.  The options are checked when it is made (:func:`check_dask_options`)."""
 
     def __init__(self, workers, scheduler, *, caller: str = "this command"):
         check_dask_options(workers, scheduler)
@@ -796,11 +794,10 @@ class _client:
         return self.client
 
     def stop(self):
-        """Close the client and the local cluster, and return once they are closed: idempotent,
-        and a call while another thread closes them (:meth:`stop_in_background`) waits for it, so
-        that no cluster is left closing when the process exits (Dask's own atexit hook would
-        close it again, concurrently, and fail with a traceback).  A client still starting is
-        waited for first."""
+        """Close the client and the local cluster (once started) and return once they are closed:
+        idempotent, and a call while another thread closes them (:meth:`stop_in_background`) waits
+        for it, so that no cluster is left closing when the process exits (Dask's own atexit hook
+        would close it again, concurrently, and fail with a traceback)."""
         if self._starter is not None:
             self._starter.join()
         with self._stopping:

@@ -1,14 +1,12 @@
 """``synth map``: the voice-control map, F0, SPL and phonation over a CT x TA grid.
 
 The "muscle activation plot" of Titze, Luschei & Hirano (1989): every combination of constant
-CT and TA activations, the other muscles held (the modal posture by default: LCA 0.5, IA 0.5,
+CT and TA activations, the other muscles held (the modal posture by default: LCA 0.2, IA 0.43,
 PCA 0), one lung pressure, a sustained vowel.  It runs on the sweep machinery
 (:mod:`synth.sweep.experiments`, Dask): the grid is an experiment of ``hold.CT`` x ``hold.TA`` over a
 configuration-only base run, and each run's measures are :func:`synth.measures.analysis.run_measures`'s.
 F0 is taken from p_out (``f0_pout_Hz``: the microphone's view, over the second half of the
-voiced stretch), SPL at the virtual microphone; a cell has phonated when its voice lasts to
-within 50 ms of the run's end and for at least a quarter of the run (an oscillation that dies
-out is not a voice).
+voiced stretch), SPL at the virtual microphone; whether a cell phonated is :func:`phonates`'s rule.
 
 Output folder OUT (built in OUT.partial, which a map started again resumes, and renamed when
 complete):
