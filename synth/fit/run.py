@@ -18,7 +18,6 @@ import contextlib
 import csv
 import hashlib
 import itertools
-import json
 import math
 import os
 import shutil
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError, SynthError
-from ..sweep.experiments import _client, check_dask_options, csv_field
+from ..sweep.experiments import _client, check_dask_options, csv_field, experiment_digest
 from . import config as fitcfg
 from . import objective as obj
 
@@ -188,9 +187,8 @@ def _digest(fit, problem, params, target, emg) -> str:
     t = Path(target)
     signal = t / "signals.npz" if (t / "signals.npz").exists() else (t / "audio.wav" if t.is_dir() else t)
     keep = {k: v for k, v in fit.items() if k not in ("origin", "description")}
-    blob = json.dumps({"fit": keep, "problem": problem, "params": params, "target": _sha256(signal), "emg": str(emg)},
-                      sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return experiment_digest({"fit": keep, "problem": problem, "params": params, "target": _sha256(signal),
+                              "emg": str(emg)})  # the sweep's digest of a JSON table
 
 
 def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, progress, echo, t0):

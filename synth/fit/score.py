@@ -68,10 +68,8 @@ KNOTS = ("on", "mid", "off")
 
 
 def ct_knot_guess(rec) -> list:
-    """The first guess of the CT knots: per voiced stretch of ``rec`` (a compare Side) the levels
-    (on, mid, off), from the median F0 of the stretch's first, middle and last third of voiced
-    frames: CT_REF at the recording's median voiced F0, CT_PER_OCTAVE per octave, clipped to
-    [0, 1]; CT_REF where a third has no voiced frame."""
+    """The first guess of the CT knots (the module docstring's): per voiced stretch of ``rec`` (a
+    compare Side) the levels (on, mid, off); CT_REF where a third has no voiced frame."""
     f_all = rec.f0_Hz[rec.f0_Hz > 0]
     ref = float(np.median(f_all)) if f_all.size else 0.0
     out = []

@@ -12,8 +12,7 @@ quantity), "refused" (a configuration the model refuses), "error" (anything else
 
 The fold is the glottis's rest length (``glottis.rest_length_m``: 1.6 cm by default, the
 LeTalker male fold; 1.0 cm is Titze & Hunter's (2007) own).  Whether a run phonates is the
-voice-control map's rule (:func:`synth.sweep.voicemap.phonates`: its last voiced stretch lasts to
-within 50 ms of the end and for at least a quarter of the run).  benchmarks/bench_control_space.py
+voice-control map's rule (:func:`synth.sweep.voicemap.phonates`).  benchmarks/bench_control_space.py
 runs the whole space; tests/test_control_space.py a named subset; docs/control_space.md is the map.
 """
 

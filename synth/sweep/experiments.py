@@ -303,10 +303,7 @@ def iter_runs(exp: dict):
         f = {}
         for n in names:
             lv = exp["factors"][n]
-            if isinstance(lv, dict):
-                f[n] = float(rng.uniform(lv["min"], lv["max"]))
-            else:
-                f[n] = lv[int(rng.integers(0, len(lv)))]
+            f[n] = float(rng.uniform(lv["min"], lv["max"])) if isinstance(lv, dict) else lv[rng.integers(0, len(lv))]
         yield {"run_id": i, "factors": f}
 
 
@@ -492,6 +489,7 @@ def csv_field(v) -> str:
 
 
 def experiment_digest(exp: dict) -> str:
+    """The SHA-256 (hex) of ``exp`` as sorted JSON (what is not JSON as its str)."""
     return hashlib.sha256(json.dumps(exp, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -509,7 +507,7 @@ def run_sweep(exp_path, out, *, workers: int | None = None, scheduler: str | Non
 
 
 def _run_sweep(exp_path, exp, out, client_box, *, force, progress, echo, t0) -> dict:
-    from ..results.io import write_csv_table, write_json, write_manifest
+    from ..results.io import remove_replaceable, write_csv_table, write_json, write_manifest
     from ..engine.progress import Progress
     from ..results.provenance import provenance
 
@@ -519,15 +517,12 @@ def _run_sweep(exp_path, exp, out, client_box, *, force, progress, echo, t0) -> 
     stamp = out / "experiment.json"
     if out.exists() and any(out.iterdir()):
         recorded, damage = _stamp_digest(stamp)
-        same = recorded == digest
-        if not same and not force:
+        if recorded != digest and not force:
             if damage:
                 raise InputError(f"output folder {out}: its {stamp.name} is damaged ({damage}), so it cannot be resumed; "
                                  f"pass --force to start it again")  # fmt: skip
             raise InputError(f"output folder {out} holds another result; pass --force to replace it")
-        if not same and force:
-            from ..results.io import remove_replaceable
-
+        if recorded != digest:
             remove_replaceable(out)  # only a folder synth wrote (docs/reliability.md, "--force")
     try:
         out.mkdir(parents=True, exist_ok=True)
