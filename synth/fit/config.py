@@ -62,10 +62,7 @@ DEFAULT_EMG_PARAMETERS = ("lungs.scale", "lungs.tilt_Pa_per_s", "hold.IA")
 
 def default_parameters(recorded_muscles) -> list:
     """The default parameters of a fit with EMG whose recording has ``recorded_muscles``."""
-    out = list(DEFAULT_EMG_PARAMETERS)
-    for m in recorded_muscles:
-        out += [f"shift_s.{m}", f"gain.{m}"]
-    return out
+    return [*DEFAULT_EMG_PARAMETERS, *(f"{kind}.{m}" for m in recorded_muscles for kind in ("shift_s", "gain"))]
 
 
 #: the default [low, high] of a parameter from its start value s, by its name, else by its first

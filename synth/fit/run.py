@@ -109,11 +109,6 @@ def _read_log(path: Path, cols: list) -> dict:
     return rows
 
 
-def _sha256(path: Path) -> str:
-    with open(path, "rb") as f:
-        return hashlib.file_digest(f, "sha256").hexdigest()
-
-
 # --- the problem --------------------------------------------------------------------------------
 def _emg_problem(fit: dict, emg: str, rec, absolute: bool):
     """(problem, params, base Scenario) of a fit with EMG."""
@@ -186,9 +181,10 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
 def _digest(fit, problem, params, target, emg) -> str:
     t = Path(target)
     signal = t / "signals.npz" if (t / "signals.npz").exists() else (t / "audio.wav" if t.is_dir() else t)
+    with open(signal, "rb") as f:
+        target_sha = hashlib.file_digest(f, "sha256").hexdigest()
     keep = {k: v for k, v in fit.items() if k not in ("origin", "description")}
-    return experiment_digest({"fit": keep, "problem": problem, "params": params, "target": _sha256(signal),
-                              "emg": str(emg)})  # the sweep's digest of a JSON table
+    return experiment_digest({"fit": keep, "problem": problem, "params": params, "target": target_sha, "emg": str(emg)})
 
 
 def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, progress, echo, t0):
@@ -338,8 +334,7 @@ AT_BOUND_FRACTION = 0.01
 
 
 def at_bound(value: float, low: float, high: float) -> str | None:
-    """"low" or "high" when ``value`` lies within AT_BOUND_FRACTION of the range [low, high] from
-    that bound, else None."""
+    """"low" or "high" when ``value`` lies within AT_BOUND_FRACTION of [low, high]'s range from that end, else None."""
     u = (value - low) / (high - low)
     return "low" if u <= AT_BOUND_FRACTION else "high" if u >= 1.0 - AT_BOUND_FRACTION else None
 

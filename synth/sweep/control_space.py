@@ -149,8 +149,7 @@ def run_case(case: Case) -> dict:
     row = _row(case)
     t0 = time.perf_counter()
     try:
-        cfg = cfgmod.resolve(case.config(), origin=f"control-space {case.kind} run")
-        res = pipeline.synthesize(cfg)
+        res = pipeline.synthesize(cfgmod.resolve(case.config(), origin=f"control-space {case.kind} run"))
         bad = _finite_signals(res.signals)
         if bad is not None:  # the engine's own checks let a non-finite value through: a bug
             key, i = bad

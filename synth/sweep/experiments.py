@@ -42,6 +42,7 @@ a failed run (its status says so), like any run that fails.
 
 from __future__ import annotations
 
+import collections
 import copy
 import csv
 import hashlib
@@ -271,10 +272,7 @@ def _extreme_runs(exp: dict) -> list:
     first = next(iter_runs(exp))["factors"]
     if exp["design"]["type"] == "grid":
         return [first, {k: v[-1] for k, v in exp["factors"].items()}]
-    last = first
-    for r in iter_runs(exp):
-        last = r["factors"]
-    return [first, last]
+    return [first, collections.deque(iter_runs(exp), maxlen=1)[0]["factors"]]  # the last of the draws
 
 
 def _kind(v) -> str:
@@ -446,10 +444,9 @@ def _gather(client, exp: dict, batches: list, digest: str, on_rows) -> None:
             rows = fut.result()
         except KilledWorker as exc:
             if len(batch) > 1:
-                for r in batch:
-                    f1 = submit([r])
-                    futures[f1] = [r]
-                    pending.add(f1)
+                singles = {submit([r]): [r] for r in batch}
+                futures.update(singles)
+                pending.update(singles)
                 continue
             rows = _killed_rows(batch, exc)
         except Exception as exc:
@@ -461,9 +458,7 @@ def _gather(client, exp: dict, batches: list, digest: str, on_rows) -> None:
 def columns(exp: dict) -> list:
     from ..measures import analysis
 
-    dummy = {k: np.zeros(10) for k in analysis.MEASURE_SIGNALS}
-    dummy["t_s"] = np.arange(10) / 1e3
-    dummy["p_out_Pa"] = np.ones(10)
+    dummy = {**{k: np.zeros(10) for k in analysis.MEASURE_SIGNALS}, "t_s": np.arange(10) / 1e3, "p_out_Pa": np.ones(10)}
     measures = list(analysis.run_measures(dummy, max_syllables=exp["measures"]["max_syllables"],
                                           stops=[(0.0, 1.0)] * n_stops(exp)))
     return ["run_id"] + [f"factor:{k}" for k in sorted(exp["factors"])] + measures + ["status"]

@@ -19,9 +19,6 @@ from ..engine import pipeline
 from ..measures import analysis
 from ..scenario import config
 
-MODAL = config.MODAL_ACTIVATION
-
-
 def threshold_Pa(xi02_m: float, *, activation: dict | None = None, ramp_Pa_s: float = 1000.0, p_max_Pa: float = 2000.0,
                  cycles: int = 5, vowel: str = "i", glottis: dict | None = None, tract: dict | None = None):
     """(onset, offset) thresholds in Pa for one held gap (see the module docstring)."""
@@ -29,8 +26,8 @@ def threshold_Pa(xi02_m: float, *, activation: dict | None = None, ramp_Pa_s: fl
     cfg = config.resolve({
         "duration_s": 2 * T, "vowel": vowel,
         "lungs": {"pressure_Pa": [[0.0, 0.0], [T, p_max_Pa], [2 * T, 0.0]], "onset_s": 0.0},
-        "activation": activation or MODAL, "posture": {"hold_xi02_m": float(xi02_m), "start": "settled"},
-        "glottis": glottis or {}, "tract": tract or {},
+        "activation": activation or config.MODAL_ACTIVATION,
+        "posture": {"hold_xi02_m": float(xi02_m), "start": "settled"}, "glottis": glottis or {}, "tract": tract or {},
     })  # fmt: skip
     res = pipeline.synthesize(cfg, signals=["t_s", "contact_area_m2"])
     s, e = analysis.contact_cycles(res["t_s"], res["contact_area_m2"])
