@@ -177,7 +177,8 @@ def load(path) -> dict:
         raise InputError(f"{origin}: span_s = {span!r}: give [start, end] in s, 0 <= start < end")
     fit["span_s"] = None if span is None else [float(span[0]), float(span[1])]
     pr = raw.get("pitch_range_Hz")
-    if pr is not None and not (_finite_pair(pr) and PITCH_LIMITS_HZ[0] <= pr[0] and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
+    if pr is not None and not (_finite_pair(pr) and PITCH_LIMITS_HZ[0] <= pr[0]
+                               and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
         raise InputError(f"{origin}: pitch_range_Hz = {pr!r}: give [floor, ceiling] in Hz, "
                          f"{PITCH_LIMITS_HZ[0]:g} <= floor, ceiling >= 2 x floor, ceiling <= {PITCH_LIMITS_HZ[1]:g}")
     fit["pitch_range_Hz"] = None if pr is None else [float(pr[0]), float(pr[1])]

@@ -195,7 +195,8 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, pr
 
     digest = _digest(fit, problem, params, target, emg)
     partial = resumable_partial(out, "fit_state.json", lambda d: d["digest"] == digest)  # resume only the same fit
-    write_json(partial / "fit_state.json", {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
+    write_json(partial / "fit_state.json",
+               {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
     cols = columns(params)
     log_path = partial / "evaluations.csv"
     logged = _read_log(log_path, cols)
