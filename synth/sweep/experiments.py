@@ -717,8 +717,7 @@ class _client:
         if scheduler is None:
             check_main_guard(caller)
         self.workers, self.scheduler = workers, scheduler
-        self.client = self.cluster = None
-        self.error = None
+        self.client = self.cluster = self.error = None
         self._stopping = threading.Lock()
         self._starter = self._stopper = None
 
