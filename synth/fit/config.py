@@ -62,42 +62,35 @@ DEFAULT_EMG_PARAMETERS = ("lungs.scale", "lungs.tilt_Pa_per_s", "hold.IA")
 
 def default_parameters(recorded_muscles) -> list:
     """The default parameters of a fit with EMG whose recording has ``recorded_muscles``."""
-    out = list(DEFAULT_EMG_PARAMETERS)
-    for m in recorded_muscles:
-        out += [f"shift_s.{m}", f"gain.{m}"]
-    return out
+    return [*DEFAULT_EMG_PARAMETERS, *(f"{kind}.{m}" for m in recorded_muscles for kind in ("shift_s", "gain"))]
+
+
+#: the default [low, high] of a parameter from its start value s, by its name, else by its first
+#: part ("gain." for gain.TA); lungs.tilt_Pa_per_s: the base ramp's slope changed by up to 300 Pa/s
+#: either way
+DEFAULT_BOUNDS = {"lungs.scale": lambda s: (0.5, 1.5), "lungs.pressure_Pa": lambda s: (200.0, 3000.0),
+                  "lungs.tilt_Pa_per_s": lambda s: (s - 300.0, s + 300.0), "lungs.onset_s": lambda s: (0.005, 0.2),
+                  "articulation.shift_s": lambda s: (s - 0.1, s + 0.1), "shift_s.": lambda s: (s - 0.08, s + 0.08),
+                  "gain.": lambda s: (0.3 * s, min(10.0, 1.7 * s)), "hold.": lambda s: (0.0, 1.0),
+                  "glottis.": lambda s: (0.7 * s, 1.3 * s) if s > 0 else None,
+                  "tract.": lambda s: (0.7 * s, 1.3 * s) if s > 0 else None}  # fmt: skip
+#: the start value of a parameter that does not come from the base configuration (lungs.tilt_Pa_per_s:
+#: a trend added to the base schedule, none at the start)
+FIXED_STARTS = {"lungs.scale": 1.0, "lungs.tilt_Pa_per_s": 0.0, "articulation.shift_s": 0.0}
 
 
 def default_bounds(name: str, start: float) -> tuple | None:
     """The default [low, high] of parameter ``name`` around its ``start``, or None (give [bounds])."""
-    if name == "lungs.scale":
-        return (0.5, 1.5)
-    if name == "lungs.pressure_Pa":
-        return (200.0, 3000.0)
-    if name == "lungs.tilt_Pa_per_s":  # the base ramp's slope changed by up to 300 Pa/s either way
-        return (start - 300.0, start + 300.0)
-    if name == "lungs.onset_s":
-        return (0.005, 0.2)
-    if name.startswith("shift_s."):
-        return (start - 0.08, start + 0.08)
-    if name.startswith("gain."):
-        return (0.3 * start, min(10.0, 1.7 * start))
-    if name.startswith("hold."):
-        return (0.0, 1.0)
-    if name == "articulation.shift_s":
-        return (start - 0.1, start + 0.1)
-    if name.startswith(("glottis.", "tract.")) and start > 0:
-        return (0.7 * start, 1.3 * start)
-    return None
+    head, dot, _ = name.partition(".")
+    rule = DEFAULT_BOUNDS.get(name) or DEFAULT_BOUNDS.get(head + dot)
+    return rule(start) if rule else None
 
 
 def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
     """The value of factor ``name`` in the resolved base configuration ``cfg`` (None: unknown)."""
     head, _, tail = name.partition(".")
-    if name == "lungs.scale":
-        return 1.0
-    if name == "lungs.tilt_Pa_per_s":  # a trend added to the base schedule: none at the start
-        return 0.0
+    if name in FIXED_STARTS:
+        return FIXED_STARTS[name]
     if name == "lungs.onset_s":
         return float(cfg["lungs"]["onset_s"])
     if name == "lungs.pressure_Pa":
@@ -124,9 +117,16 @@ def start_value(name: str, cfg: dict, *, emg: bool) -> float | None:
 
         v = cfg["tract"].get(tail, getattr(tract.TractParams(), tail, None))
         return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-    if name == "articulation.shift_s":
-        return 0.0
     return None
+
+
+def _real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite_pair(v) -> bool:
+    """[a, b] of finite numbers."""
+    return isinstance(v, list) and len(v) == 2 and all(_real(x) and math.isfinite(x) for x in v)
 
 
 def _number(raw, key, path, lo, hi, *, integer=False):
@@ -173,15 +173,12 @@ def load(path) -> dict:
         raise InputError(f"{origin}: channels = {ch!r}: muscles in channel order, e.g. \"PCA,CT,TA,LCA\"")
     fit["channels"] = ch
     span = raw.get("span_s")
-    if span is not None and not (isinstance(span, list) and len(span) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in span)
-            and 0 <= span[0] < span[1]):
+    if span is not None and not (_finite_pair(span) and 0 <= span[0] < span[1]):
         raise InputError(f"{origin}: span_s = {span!r}: give [start, end] in s, 0 <= start < end")
     fit["span_s"] = None if span is None else [float(span[0]), float(span[1])]
     pr = raw.get("pitch_range_Hz")
-    if pr is not None and not (isinstance(pr, list) and len(pr) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in pr)
-            and PITCH_LIMITS_HZ[0] <= pr[0] and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
+    if pr is not None and not (_finite_pair(pr) and PITCH_LIMITS_HZ[0] <= pr[0]
+                               and 2 * pr[0] <= pr[1] <= PITCH_LIMITS_HZ[1]):
         raise InputError(f"{origin}: pitch_range_Hz = {pr!r}: give [floor, ceiling] in Hz, "
                          f"{PITCH_LIMITS_HZ[0]:g} <= floor, ceiling >= 2 x floor, ceiling <= {PITCH_LIMITS_HZ[1]:g}")
     fit["pitch_range_Hz"] = None if pr is None else [float(pr[0]), float(pr[1])]
@@ -204,20 +201,19 @@ def load(path) -> dict:
             raise InputError(f"{origin}: {sec}: expected a table [{sec}]")
     bounds = {}
     for k, v in raw.get("bounds", {}).items():
-        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                             and math.isfinite(x) for x in v) and v[0] < v[1]):
+        if not (_finite_pair(v) and v[0] < v[1]):
             raise InputError(f"{origin}: bounds.{k} = {v!r}: give [low, high] with low < high")
         bounds[k] = (float(v[0]), float(v[1]))
     start = {}
     for k, v in raw.get("start", {}).items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        if not (_real(v) and math.isfinite(v)):
             raise InputError(f"{origin}: start.{k} = {v!r}: a number")
         start[k] = float(v)
     weights = dict(WEIGHTS)
     for k, v in raw.get("weights", {}).items():
         if k not in WEIGHTS:
             raise InputError(f"{origin}: weights.{k}: unknown term; allowed: {', '.join(WEIGHTS)}")
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 <= v <= 1e6):
+        if not (_real(v) and 0 <= v <= 1e6):
             raise InputError(f"{origin}: weights.{k} = {v!r}: a number in [0, 1e6]")
         weights[k] = float(v)
     if not any(weights.values()):
@@ -227,7 +223,7 @@ def load(path) -> dict:
         if k not in SCORE_DEFAULTS:
             raise InputError(f"{origin}: score.{k}: unknown key; allowed: {', '.join(SCORE_DEFAULTS)}")
         lo, hi = (0.005, 0.3) if k == "transition_s" else (0.0, 1.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo <= v <= hi:
+        if not (_real(v) and lo <= v <= hi):
             raise InputError(f"{origin}: score.{k} = {v!r}: a number in [{lo:g}, {hi:g}]")
         score[k] = float(v)
     fit.update(bounds=bounds, start=start, weights=weights, score=score)

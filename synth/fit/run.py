@@ -17,17 +17,17 @@ from __future__ import annotations
 import contextlib
 import csv
 import hashlib
-import json
+import itertools
 import math
 import os
 import shutil
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ..exceptions import InputError, SynthError
+from ..sweep.experiments import _client, check_dask_options, csv_field, experiment_digest
 from . import config as fitcfg
 from . import objective as obj
 
@@ -36,9 +36,8 @@ ANALYSIS_SIGNALS = ("t_s", "p_out_Pa")
 
 # --- evaluations (on the workers) -------------------------------------------------------------------
 def simulate(problem: dict, values: dict, signals=ANALYSIS_SIGNALS):
-    """The run of the parameter ``values`` (physical units): (SynthesisResult, the Scenario or
-    None).  With EMG through the sweep's own synth.sweep.experiments.build_run; without, through
-    the parametric score (synth.fit.score)."""
+    """The SynthesisResult of the parameter ``values`` (physical units): with EMG through the
+    sweep's own synth.sweep.experiments.build_run, without through the parametric score (synth.fit.score)."""
     from ..engine import pipeline
 
     if problem["kind"] == "emg":
@@ -71,8 +70,7 @@ def evaluate(problem: dict, target, values: dict) -> dict:
 class _OwnRandomState:
     """pycma draws from numpy's global random state: keep its draws apart from everything else."""
 
-    def __init__(self):
-        self.state = None
+    state = None  # numpy's random state as the optimiser left it (None: not yet used)
 
     @contextlib.contextmanager
     def use(self):
@@ -84,12 +82,6 @@ class _OwnRandomState:
         finally:
             self.state = np.random.get_state()
             np.random.set_state(outer)
-
-
-def _fmt(v):
-    if isinstance(v, (float, np.floating)):
-        return "" if math.isnan(v) else repr(float(v))
-    return str(v)
 
 
 def columns(params: list) -> list:
@@ -115,20 +107,6 @@ def _read_log(path: Path, cols: list) -> dict:
                 continue
             rows[int(r["eval"])] = r
     return rows
-
-
-def _write_log(path: Path, cols: list, rows: dict) -> None:
-    from ..results.io import write_csv_table
-
-    write_csv_table(path, cols, rows)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 # --- the problem --------------------------------------------------------------------------------
@@ -165,27 +143,17 @@ def _emg_problem(fit: dict, emg: str, rec, absolute: bool):
     return problem, params, sc
 
 
-def _score_problem(fit: dict, rec, absolute: bool, duration_s: float):
-    from . import score
-
-    problem, params = score.problem(fit, rec, duration_s)
-    problem.update(weights=fit["weights"], absolute=absolute)
-    return problem, params, None
-
-
 # --- the fit -------------------------------------------------------------------------------------
 def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None, force=False, progress=None,
             echo=print) -> dict:
     """``synth fit``: see the module docstring and docs/fitting.md.  Returns fit.json's content."""
     from ..measures import compare
-    from ..sweep.experiments import _client, check_dask_options
+    from ..results.io import check_output_folder
 
     t0 = time.perf_counter()
     check_dask_options(workers, scheduler)  # before the target is analysed
     fit = fitcfg.load(config)
     out = Path(out)
-    from ..results.io import check_output_folder
-
     check_output_folder(out, force)  # refused now, before the work, if --force may not replace it
     if emg is not None and fit["span_s"] is not None:
         raise InputError(f"{fit['origin']}: span_s cuts a recording fitted without EMG; with --emg the target and "
@@ -199,51 +167,45 @@ def run_fit(target, out, *, emg=None, config=None, workers=None, scheduler=None,
     if emg is not None:
         problem, params, base_sc = _emg_problem(fit, emg, rec, absolute)
     else:
-        problem, params, base_sc = _score_problem(fit, rec, absolute, x.size / sr)
+        from . import score
+
+        problem, params = score.problem(fit, rec, x.size / sr)
+        problem.update(weights=fit["weights"], absolute=absolute)
+        base_sc = None
     problem["pitch_range_Hz"] = pitch_range_Hz
-    client_box = _client(workers, scheduler, caller="run_fit")
-    starter = threading.Thread(target=client_box.start, daemon=True)  # Dask starts while OUT is set up
-    starter.start()
-    try:
-        return _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, starter, force=force,
-                    progress=progress, echo=echo, t0=t0)  # fmt: skip
-    finally:
-        starter.join()
-        client_box.stop()
+    with _client(workers, scheduler, caller="run_fit") as client_box:  # Dask starts while OUT is set up
+        return _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, progress=progress, echo=echo,
+                    t0=t0)  # fmt: skip
 
 
 def _digest(fit, problem, params, target, emg) -> str:
     t = Path(target)
-    tsig = _sha256(t / "signals.npz") if (t / "signals.npz").exists() else (
-        _sha256(t / "audio.wav") if t.is_dir() else _sha256(t))
+    signal = t / "signals.npz" if (t / "signals.npz").exists() else (t / "audio.wav" if t.is_dir() else t)
+    with open(signal, "rb") as f:
+        target_sha = hashlib.file_digest(f, "sha256").hexdigest()
     keep = {k: v for k, v in fit.items() if k not in ("origin", "description")}
-    blob = json.dumps({"fit": keep, "problem": problem, "params": params, "target": tsig, "emg": str(emg)},
-                      sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return experiment_digest({"fit": keep, "problem": problem, "params": params, "target": target_sha, "emg": str(emg)})
 
 
-def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, starter, *, force, progress, echo, t0):
+def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, *, progress, echo, t0):
     import cma
 
     from ..engine.progress import Progress
-    from ..results.io import write_json
-
-    from ..results.io import PACKAGE, resumable_partial
+    from ..results.io import PACKAGE, replace_folder, resumable_partial, write_csv_table, write_json
 
     digest = _digest(fit, problem, params, target, emg)
     partial = resumable_partial(out, "fit_state.json", lambda d: d["digest"] == digest)  # resume only the same fit
-    stamp = partial / "fit_state.json"
-    write_json(stamp, {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
+    write_json(partial / "fit_state.json",
+               {"package": PACKAGE, "digest": digest, "target": str(target), "emg": emg, "config": fit["origin"]})
     cols = columns(params)
     log_path = partial / "evaluations.csv"
     logged = _read_log(log_path, cols)
-    _write_log(log_path, cols, logged)
+    write_csv_table(log_path, cols, logged)
     names = [p["name"] for p in params]
     lo = np.array([p["low"] for p in params])
     hi = np.array([p["high"] for p in params])
     u0 = (np.array([p["start"] for p in params]) - lo) / (hi - lo)
     rng = _OwnRandomState()
-    n = len(params)
     opts = {"bounds": [0.0, 1.0], "seed": fit["seed"], "tolx": fit["tolerance"], "maxfevals": fit["max_evaluations"],
             "verbose": -9, "verb_log": 0, "verb_disp": 0, "tolflatfitness": 3}  # fmt: skip
     if fit["population"]:
@@ -251,7 +213,7 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
     with rng.use():
         es = cma.CMAEvolutionStrategy(list(u0), fit["sigma0"], opts)
     pop = es.popsize
-    echo(f"fitting {n} parameter(s) ({', '.join(names)}) with CMA-ES, population {pop}, at most "
+    echo(f"fitting {len(params)} parameter(s) ({', '.join(names)}) with CMA-ES, population {pop}, at most "
          f"{fit['max_evaluations']} evaluations; {len(logged)} already in {log_path}")  # fmt: skip
     rows = {}
     n_new = 0
@@ -260,7 +222,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
     with open(log_path, "a", newline="", encoding="utf-8") as f, \
             Progress(fit["max_evaluations"], "fit", enabled=progress, unit="evaluations") as bar:
         w = csv.writer(f)
-        target_future = None
         client = None
         gen = 0
         best = math.inf
@@ -281,7 +242,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                     todo.append(i)
             if todo:
                 if client is None:
-                    starter.join()
                     client = client_box.get()
                     n_workers = len(client.scheduler_info().get("workers", {}))
                     target_future = client.scatter(rec, broadcast=True)
@@ -299,9 +259,9 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                     i, values = futs[fut]
                     res = fut.result()
                     k = gen * pop + i
-                    row = {"eval": k, "generation": gen, "member": i, **values,
-                           **{f"u:{nm}": float(U[i][j]) for j, nm in enumerate(names)}, **res}
-                    row = {c: _fmt(row.get(c, "")) for c in cols}
+                    on_unit_scale = {f"u:{nm}": float(U[i][j]) for j, nm in enumerate(names)}
+                    row = {"eval": k, "generation": gen, "member": i, **values, **on_unit_scale, **res}
+                    row = {c: csv_field(row.get(c, "")) for c in cols}
                     w.writerow([row[c] for c in cols])
                     f.flush()
                     if time.monotonic() - synced > 1.0:
@@ -326,11 +286,10 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
             with rng.use():
                 es.tell(X, fvals)
     t_end_evals = time.perf_counter()
-    _write_log(log_path, cols, rows)  # in evaluation order: the same bytes resumed or not
+    write_csv_table(log_path, cols, rows)  # in evaluation order: the same bytes resumed or not
     if not rows:
         raise InputError(f"{fit['origin']}: max_evaluations = {fit['max_evaluations']} is less than one "
                          f"generation ({pop}); nothing was evaluated")  # fmt: skip
-    starter.join()
     client_box.stop_in_background()  # the cluster closes while best/ is written (run_fit's stop waits for it)
     result = _finish(fit, problem, params, base_sc, rec, target, emg, partial, rows, es, pop, gen,
                      failed_generation=failed_generation)  # fmt: skip
@@ -342,8 +301,6 @@ def _fit(fit, problem, params, base_sc, rec, target, emg, out, client_box, start
                         "evaluations_per_s": n_new / evals_s if evals_s > 0 else None}  # fmt: skip
     result["wall_time_s"] = wall
     write_json(partial / "fit.json", result)
-    from ..results.io import replace_folder
-
     replace_folder(partial, out)  # only over a folder synth wrote (docs/reliability.md, "--force")
     return result
 
@@ -364,8 +321,7 @@ def write_best(problem: dict, base_sc, values: dict, best_dir: Path) -> None:
         return
     from . import score
 
-    sc = score.scenario(problem, values)
-    res = sc.write(best_dir, progress=False)
+    res = score.scenario(problem, values).write(best_dir, progress=False)
     with np.load(best_dir / "signals.npz") as d:
         tr = display.traces({k: d[k] for k in d.files})
     k = problem.get("n_syllables")
@@ -379,8 +335,7 @@ AT_BOUND_FRACTION = 0.01
 
 
 def at_bound(value: float, low: float, high: float) -> str | None:
-    """"low" or "high" when ``value`` lies within AT_BOUND_FRACTION of the range [low, high] from
-    that bound, else None."""
+    """"low" or "high" when ``value`` lies within AT_BOUND_FRACTION of [low, high]'s range from that end, else None."""
     u = (value - low) / (high - low)
     return "low" if u <= AT_BOUND_FRACTION else "high" if u >= 1.0 - AT_BOUND_FRACTION else None
 
@@ -412,17 +367,12 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     m = obj.measures(sim, rec)
     t = obj.terms(m, sim, rec, absolute=problem["absolute"])
     total = obj.total(t, problem["weights"])
-    lo = np.array([p["low"] for p in params])
-    hi = np.array([p["high"] for p in params])
     stds_u = np.asarray(es.result.stds, dtype=float)
     corr = np.asarray(es.sm.correlation_matrix, dtype=float) if len(params) > 1 else np.ones((1, 1))
     pairs = sorted(((abs(corr[i, j]), i, j) for i in range(len(params)) for j in range(i + 1, len(params))),
                    reverse=True)[:5]  # fmt: skip
-    history = []
-    best_so_far = math.inf
-    for k in sorted(rows):
-        best_so_far = min(best_so_far, float(rows[k]["objective"]))
-        history.append(best_so_far)
+    objectives = [float(rows[k]["objective"]) for k in sorted(rows)]
+    history = list(itertools.accumulate(objectives, min, initial=math.inf))[1:]  # the best so far
     result = {
         "target": str(target),
         "emg": None if emg is None else str(emg),
@@ -431,7 +381,7 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
         "absolute_level": problem["absolute"],
         "pitch_range_Hz": problem["pitch_range_Hz"],
         "parameters": {p["name"]: {"value": values[p["name"]], "start": p["start"], "bounds": [p["low"], p["high"]],
-                                   "uncertainty": float(stds_u[i] * (hi[i] - lo[i])),
+                                   "uncertainty": float(stds_u[i] * (p["high"] - p["low"])),
                                    "at_bound": at_bound(values[p["name"]], p["low"], p["high"])}
                        for i, p in enumerate(params)},
         "at_bounds": [p["name"] for p in params if at_bound(values[p["name"]], p["low"], p["high"])],
@@ -464,6 +414,5 @@ def _finish(fit, problem, params, base_sc, rec, target, emg, folder: Path, rows,
     }
     if problem["kind"] == "score":
         result["score"] = problem["score_info"]
-    png.save(display.plot_fit(rec, sim, history, [float(rows[k]["objective"]) for k in sorted(rows)], result),
-                 folder / "fit.png")
+    png.save(display.plot_fit(rec, sim, history, objectives, result), folder / "fit.png")
     return result

@@ -68,23 +68,16 @@ KNOTS = ("on", "mid", "off")
 
 
 def ct_knot_guess(rec) -> list:
-    """The first guess of the CT knots: per voiced stretch of ``rec`` (a compare Side) the levels
-    (on, mid, off), from the median F0 of the stretch's first, middle and last third of voiced
-    frames: CT_REF at the recording's median voiced F0, CT_PER_OCTAVE per octave, clipped to
-    [0, 1]; CT_REF where a third has no voiced frame."""
+    """The first guess of the CT knots (the module docstring's): per voiced stretch of ``rec`` (a
+    compare Side) the levels (on, mid, off); CT_REF where a third has no voiced frame."""
     f_all = rec.f0_Hz[rec.f0_Hz > 0]
     ref = float(np.median(f_all)) if f_all.size else 0.0
     out = []
     for a, b in rec.voiced_intervals_s:
         m = (rec.frame_t_s >= a) & (rec.frame_t_s <= b) & (rec.f0_Hz > 0)
-        f = rec.f0_Hz[m]
-        levels = []
-        for part in np.array_split(f, 3):
-            if part.size == 0 or ref <= 0:
-                levels.append(CT_REF)
-            else:
-                levels.append(float(np.clip(CT_REF + CT_PER_OCTAVE * math.log2(np.median(part) / ref), 0.0, 1.0)))
-        out.append(levels)
+        out.append([CT_REF if part.size == 0 or ref <= 0 else
+                    float(np.clip(CT_REF + CT_PER_OCTAVE * math.log2(np.median(part) / ref), 0.0, 1.0))
+                    for part in np.array_split(rec.f0_Hz[m], 3)])  # fmt: skip
     return out
 
 
@@ -153,9 +146,8 @@ def problem(fit: dict, rec, duration_s: float):
             "duration_s": float(duration_s), "ct_knot_times_s": info["ct_knot_times_s"],
             "pressure_knot_times_s": info["pressure_knot_times_s"], "transition_s": fit["score"]["transition_s"],
             "IA": fit["score"]["IA"], "score_info": info}
-    corners = [{p["name"]: p[s] for p in params} for s in ("low", "high")]
-    for c in corners:  # the corners of the box must make valid runs
-        cfgmod.resolve(_raw(prob, c), fit["origin"])
+    for side in ("low", "high"):  # the corners of the box must make valid runs
+        cfgmod.resolve(_raw(prob, {p["name"]: p[side] for p in params}), fit["origin"])
     return prob, params
 
 

@@ -1,14 +1,12 @@
 """``synth map``: the voice-control map, F0, SPL and phonation over a CT x TA grid.
 
 The "muscle activation plot" of Titze, Luschei & Hirano (1989): every combination of constant
-CT and TA activations, the other muscles held (the modal posture by default: LCA 0.5, IA 0.5,
+CT and TA activations, the other muscles held (the modal posture by default: LCA 0.2, IA 0.43,
 PCA 0), one lung pressure, a sustained vowel.  It runs on the sweep machinery
 (:mod:`synth.sweep.experiments`, Dask): the grid is an experiment of ``hold.CT`` x ``hold.TA`` over a
 configuration-only base run, and each run's measures are :func:`synth.measures.analysis.run_measures`'s.
 F0 is taken from p_out (``f0_pout_Hz``: the microphone's view, over the second half of the
-voiced stretch), SPL at the virtual microphone; a cell has phonated when its voice lasts to
-within 50 ms of the run's end and for at least a quarter of the run (an oscillation that dies
-out is not a voice).
+voiced stretch), SPL at the virtual microphone; whether a cell phonated is :func:`phonates`'s rule.
 
 Output folder OUT (built in OUT.partial, which a map started again resumes, and renamed when
 complete):
@@ -132,8 +130,8 @@ def _write_map_csv(rows: list, path: Path) -> None:
         w = csv.writer(f)
         w.writerow(["CT", "TA", "phonated", "f0_Hz", "f0_contact_Hz", "spl_dB"])
         for c in rows:
-            w.writerow([f"{c['CT']:g}", f"{c['TA']:g}", "true" if c["phonated"] else "false",
-                        *("" if math.isnan(c[k]) else f"{c[k]:.2f}" for k in ("f0_Hz", "f0_contact_Hz", "spl_dB"))])
+            measures = ("" if math.isnan(c[k]) else f"{c[k]:.2f}" for k in ("f0_Hz", "f0_contact_Hz", "spl_dB"))
+            w.writerow([f"{c['CT']:g}", f"{c['TA']:g}", "true" if c["phonated"] else "false", *measures])
 
 
 def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str | None = None, force: bool = False,
@@ -142,19 +140,16 @@ def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str |
     from .. import display
     from ..products import png
     from . import experiments
-    from ..results.io import write_json
+    from ..results.io import check_output_folder, replace_folder, resumable_partial, write_json
     from ..results.provenance import provenance
 
     out = Path(out)
     experiments.check_dask_options(workers, scheduler)  # before OUT.partial is made
-    from ..results.io import check_output_folder, resumable_partial
-
     check_output_folder(out, force)  # refused now, before the work, if --force may not replace it
 
     record = {"settings": settings, "provenance": provenance({"command": "map", **settings}, seed=settings["seed"])}
     partial = resumable_partial(out, "map.json", lambda d: d["settings"] == settings)  # resume only the same map
-    stamp = partial / "map.json"
-    write_json(stamp, record)
+    write_json(partial / "map.json", record)
     exp = _write_inputs(settings, partial)
     res = experiments.run_sweep(exp, partial / "sweep", workers=workers, scheduler=scheduler, force=True,
                                 progress=progress, echo=echo)  # fmt: skip
@@ -162,7 +157,5 @@ def run_map(out, settings: dict, *, workers: int | None = None, scheduler: str |
     _write_map_csv(rows, partial / "map.csv")
     png.save(display.plot_voice_map(rows, pressure_Pa=settings["pressure_Pa"], vowel=settings["vowel"],
                                         hold=settings["hold"]), partial / "map.png")  # fmt: skip
-    from ..results.io import replace_folder
-
     replace_folder(partial, out)  # only over a folder synth wrote (docs/reliability.md, "--force")
     return {"cells": rows, "failed": res["failed"], "csv": str(out / "map.csv"), "png": str(out / "map.png")}
