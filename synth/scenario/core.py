@@ -244,8 +244,6 @@ class Scenario:
             if config is None:
                 raise InputError("Scenario.from_files: give emg (an EMG file), config (a TOML file), or both; "
                                  "Scenario.bundled() is the bundled case")  # fmt: skip
-            if channels is not None or emg_kind is not None or emg_rate is not None:
-                raise InputError("Scenario.from_files: channels, emg_kind and emg_rate need an EMG file")
         return cls.of(*sources.open_run(emg, config, channels=channels, emg_kind=emg_kind, emg_rate=emg_rate,
                                         max_duration_s=max_duration_s, max_values=max_values))  # fmt: skip
 

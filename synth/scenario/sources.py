@@ -127,30 +127,29 @@ def refuse_emg_table(raw: dict, origin: str = "") -> None:
                          f"has none (give the file, or the pressure as lungs.pressure_Pa)")  # fmt: skip
 
 
-def open_run(emg=None, config=None, *, bundled: bool = False, channels=None, emg_kind=None, emg_rate=None,
-             max_duration_s=None, max_values=None) -> tuple[Source, Resolved, str]:
+def open_run(emg=None, config=None, *, bundled: bool = False, **options) -> tuple[Source, Resolved, str]:
     """(the source, what it resolves to, the configuration's origin) of a run: the bundled EMG
     (``bundled``: its own configuration unless ``config``), an EMG file ``emg`` with an optional
     configuration ``config`` (a TOML path or a table), or a configuration alone (activations
-    from its [activation]).  ``channels``, ``emg_kind`` and ``emg_rate`` are those of ``synth
-    run``; ``max_duration_s`` and ``max_values`` limit the EMG read (EmgSource).  The
-    constructors of synth.scenario.core.Scenario and ``synth run`` open their inputs here."""
-    opts = {"channels": channels, "emg_kind": emg_kind, "emg_rate": emg_rate}
+    from its [activation]).  ``options`` are :class:`EmgSource`'s (``channels``, ``emg_kind``,
+    ``emg_rate``: those of ``synth run``; ``max_duration_s``, ``max_values``: limits of the EMG
+    read); None is not given.  The constructors of synth.scenario.core.Scenario and ``synth
+    run`` open their inputs here."""
+    options = {k: v for k, v in options.items() if v is not None}
+    raw, origin = config_table(config)
     if bundled:
-        raw, origin = (cfgmod.read_toml(corpora.HIHIHI_CONFIG), str(corpora.HIHIHI_CONFIG)) if config is None \
-            else config_table(config)  # fmt: skip
-        src = EmgSource(**opts)
+        if config is None:
+            raw, origin = cfgmod.read_toml(corpora.HIHIHI_CONFIG), str(corpora.HIHIHI_CONFIG)
+        src = EmgSource(**options)
     elif emg is None:
-        if any(v is not None for v in opts.values()):
-            raise InputError("channels, emg_kind and emg_rate (--channels, --emg-kind, --emg-rate) need an EMG file")
-        raw, origin = config_table(config)
+        if options:
+            raise InputError(f"{' and '.join(options)}: given without an EMG file (they set how one is read)")
         src = ConfigSource()
         r = src.resolve(cfgmod.plain_copy(raw), origin)
         refuse_emg_table(raw, origin)
         return src, r, origin
     else:
-        src = EmgSource(emg, max_duration_s=max_duration_s, max_values=max_values, **opts)
-        raw, origin = config_table(config)
+        src = EmgSource(emg, **options)
     return src, src.resolve(cfgmod.plain_copy(raw), origin), origin
 
 
