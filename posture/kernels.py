@@ -65,9 +65,7 @@ from __future__ import annotations
 
 import math
 
-from collections import namedtuple
 
-import numpy as np
 from numba import njit
 
 from .params import SCALAR_FIELDS, Scalars  # noqa: F401 (Scalars: the kernels' type, named here too)

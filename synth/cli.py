@@ -82,9 +82,14 @@ def _cmd_run(args) -> int:
     (reconstructed EMG, see corpora/hihihi/README.md)."""
     from pathlib import Path
 
+    import os
+
+    from .results.io import check_output_folder
     from .scenario import sources
     from .scenario.core import Scenario
 
+    if not args.force and os.path.lexists(args.output):
+        check_output_folder(args.output)  # an existing OUT is refused before the inputs are read
     progress = False if args.no_progress else None
     opts = dict(force=args.force, progress=progress, threads=args.threads, figure=not args.no_figure)  # to write
     src = args.input
@@ -110,14 +115,13 @@ def _cmd_run(args) -> int:
         raise InputError("--tier and --phone-table go with --articulation phones.TextGrid")
     for line in sc.emg_activation.log if sc.emg_activation is not None else ():
         print(line, file=sys.stderr)
-    extra = ", emg.npz, emg_log.txt" if sc.kind == "emg" else ""
     res = sc.write(args.output, **opts)
     m = res["model"]
-    fig = "" if args.no_figure else " figure.png,"
-    print(
-        f"wrote {args.output}/audio.wav, signals.npz,{fig} run.json{extra} "
-        f"({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale {res['full_scale_Pa']:.3g} Pa)"
-    )
+    first = ("audio.wav", "signals.npz", "figure.png", "run.json")  # then the rest, by name
+    names = sorted((p.name for p in Path(args.output).iterdir() if not p.name.startswith(".")),
+                   key=lambda n: (first.index(n) if n in first else len(first), n))  # fmt: skip
+    print(f"wrote {args.output}/{', '.join(names)} ({m.duration_s:g} s at {m.sr_Hz} Hz; audio full scale "
+          f"{res['full_scale_Pa']:.3g} Pa)")  # fmt: skip
     return EXIT_OK
 
 

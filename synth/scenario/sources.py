@@ -131,9 +131,9 @@ def open_run(emg=None, config=None, *, bundled: bool = False, **options) -> tupl
     """(the source, what it resolves to, the configuration's origin) of a run: the bundled EMG
     (``bundled``: its own configuration unless ``config``), an EMG file ``emg`` with an optional
     configuration ``config`` (a TOML path or a table), or a configuration alone (activations
-    from its [activation]).  ``options`` are :class:`EmgSource`'s (``channels``, ``emg_kind``,
-    ``emg_rate``: those of ``synth run``; ``max_duration_s``, ``max_values``: limits of the EMG
-    read); None is not given.  The constructors of synth.scenario.core.Scenario and ``synth
+    from its [activation]).  ``options`` are :class:`EmgSource`'s keywords (channels, emg_kind,
+    emg_rate: those of ``synth run``; max_duration_s, max_values: limits of the EMG read); None
+    is not given.  The constructors of synth.scenario.core.Scenario and ``synth
     run`` open their inputs here."""
     options = {k: v for k, v in options.items() if v is not None}
     raw, origin = config_table(config)
