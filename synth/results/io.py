@@ -84,8 +84,6 @@ def _short(name: str, keep: int = 200) -> str:
     raw = name.encode("utf-8", "surrogateescape")
     if len(raw) <= keep:
         return name
-    import hashlib
-
     head = raw[: keep - 17].decode("utf-8", "ignore")
     return f"{head}-{hashlib.sha256(raw).hexdigest()[:16]}"
 
@@ -99,19 +97,23 @@ def placed_path(out) -> Path:
     return out.parent.resolve() / out.name
 
 
+def _json_object(f: Path, max_bytes: int) -> dict | None:
+    """The JSON object in the regular file ``f`` (not a link, at most ``max_bytes``), or None."""
+    try:
+        if f.is_symlink() or not f.is_file() or f.stat().st_size > max_bytes:
+            return None
+        d = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return None
+    return d if isinstance(d, dict) else None
+
+
 def stamped(folder) -> str | None:
     """The stamp file (:data:`STAMP_FILES`) that shows ``folder`` is one the project wrote, or
     None.  Read under a small cap: a stamp is a few kilobytes."""
-    folder = Path(folder)
     for name in STAMP_FILES:
-        f = folder / name
-        try:
-            if f.is_symlink() or not f.is_file() or f.stat().st_size > 64 * 1024 * 1024:
-                continue
-            d = json.loads(f.read_text(encoding="utf-8"))
-        except (OSError, ValueError, RecursionError):
-            continue
-        if not isinstance(d, dict):
+        d = _json_object(Path(folder) / name, 64 * 1024 * 1024)
+        if d is None:
             continue
         prov = d.get("provenance")
         if d.get("package") == PACKAGE or (isinstance(prov, dict) and prov.get("package") == PACKAGE):
@@ -137,14 +139,8 @@ def _entries(folder: Path) -> list:
 
 
 def _manifest(folder: Path) -> set | None:
-    f = Path(folder) / MANIFEST
-    try:
-        if f.is_symlink() or not f.is_file() or f.stat().st_size > 16 * 1024 * 1024:
-            return None
-        d = json.loads(f.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError):
-        return None
-    if not isinstance(d, dict) or d.get("package") != PACKAGE or not isinstance(d.get("files"), list):
+    d = _json_object(Path(folder) / MANIFEST, 16 * 1024 * 1024)
+    if d is None or d.get("package") != PACKAGE or not isinstance(d.get("files"), list):
         return None
     return {x for x in d["files"] if isinstance(x, str)}
 
@@ -155,10 +151,7 @@ def write_manifest(folder, names=None) -> None:
     folder), or the given ``names``, which it writes or may write (its temporary files too),
     added to those listed before (a folder written in place, e.g. a sweep)."""
     folder = Path(folder)
-    if names is None:
-        files = set(_entries(folder))
-    else:
-        files = (_manifest(folder) or set()) | set(names)
+    files = set(_entries(folder)) if names is None else (_manifest(folder) or set()) | set(names)
     write_json(folder / MANIFEST, {"package": PACKAGE, "files": sorted(files)})
 
 
@@ -189,8 +182,7 @@ def check_replaceable(out, *, inputs=(), partial: bool = False) -> None:
     if _within(here, real):
         raise InputError(f"{what} {out} is the current folder or holds it; --force never replaces that: choose another OUT")
     for p in (*_INPUTS.get(), *(os.path.abspath(i) for i in inputs)):
-        rp = os.path.realpath(p)
-        if _within(rp, real):
+        if _within(os.path.realpath(p), real):
             raise InputError(f"{what} {out} holds an input of this command ({p}); --force never replaces that: "
                              f"choose another OUT")  # fmt: skip
     if not final.is_dir():
@@ -333,18 +325,15 @@ def _lock_output(out: Path):
         # the run that held the lock removes the file when it lets go: if this is no longer the
         # file at `path`, another run may be locking a new one, so start again with that
         try:
-            st = os.stat(path)
-            same = (st.st_dev, st.st_ino) == (os.fstat(fd).st_dev, os.fstat(fd).st_ino)
+            same = os.path.samestat(os.stat(path), os.fstat(fd))
         except OSError:
             same = False
         if same:
             break
         os.close(fd)
-    try:  # for the message of a run that finds it held; the lock itself is the flock
+    with contextlib.suppress(OSError):  # for the message of a run that finds it held; the lock itself is the flock
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
-    except OSError:
-        pass
     return fd, path
 
 
