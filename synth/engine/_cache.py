@@ -15,20 +15,13 @@ import hashlib
 from pathlib import Path
 
 
-def _fingerprint(paths) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        h.update(Path(p).read_bytes())
-    return h.hexdigest()
-
-
 def guard(dispatcher, dependency_files) -> None:
     cache = getattr(dispatcher, "_cache", None)
     path = getattr(cache, "_cache_path", None)
     if not path:
         return
     stamp = Path(path) / f"{dispatcher.py_func.__module__}.{dispatcher.py_func.__qualname__}.deps"
-    digest = _fingerprint(dependency_files)
+    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in dependency_files)).hexdigest()
     try:
         if stamp.exists() and stamp.read_text() == digest:
             return

@@ -21,18 +21,16 @@ from .model import Model
 from .noise import NoiseSource
 from .sinks import BlockTimes, Sink
 
-_DIVERGED_QUANTITY = {
-    SK.STATUS_GLOTTIS: "vocal-fold mass displacement",
-    SK.STATUS_FLOW: "glottal flow",
-    SK.STATUS_TRACT: "radiated pressure",
-}
-#: what to try when the audio-rate kernel goes non-finite: the folds, the flow and the tubes are
-#: stepped once per sample, so a higher sample rate integrates them more finely
-_DIVERGED_HINT = {
-    SK.STATUS_GLOTTIS: "try a higher sample_rate_Hz (up to 192000) or glottis.mechanics_stages = 4 (RK4 for the "
-                       "fold masses)",
-    SK.STATUS_FLOW: "try a higher sample_rate_Hz (up to 192000) or a lower lung pressure",
-    SK.STATUS_TRACT: "try a higher sample_rate_Hz (up to 192000) or a lower lung pressure",
+#: the quantity that went non-finite in the audio-rate kernel, and what to try: the folds, the flow
+#: and the tubes are stepped once per sample, so a higher sample rate integrates them more finely
+_HIGHER_SR = "try a higher sample_rate_Hz (up to 192000) or "
+_DIVERGED = {
+    SK.STATUS_GLOTTIS: (
+        "vocal-fold mass displacement",
+        _HIGHER_SR + "glottis.mechanics_stages = 4 (RK4 for the fold masses)",
+    ),
+    SK.STATUS_FLOW: ("glottal flow", _HIGHER_SR + "a lower lung pressure"),
+    SK.STATUS_TRACT: ("radiated pressure", _HIGHER_SR + "a lower lung pressure"),
 }
 BLOCK_S = 1.0
 _PT_ROWS = np.array([r for r, _ in SK.PASS_THROUGH], dtype=np.int64)
@@ -269,9 +267,9 @@ class Engine:
         status, bad = self.kernel.run(i0, n, drive, t0, 1.0 / dtp, noise, buf, table)
         if status != SK.STATUS_OK:
             t_bad = (i0 + bad) / sr
-            q = _DIVERGED_QUANTITY[status]
+            q, hint = _DIVERGED[status]
             raise SimulationDiverged(f"synthesis diverged: {q} became non-finite at t={t_bad:.5f} s",
-                                     t_s=t_bad, quantity=q, hint=_DIVERGED_HINT[status])  # fmt: skip
+                                     t_s=t_bad, quantity=q, hint=hint)  # fmt: skip
         c2 = time.perf_counter()
         if self.keep_posture:  # copies: a strided view would keep the block's whole full-rate track alive
             self._post_t.append(track.t_s[:-1:self._decim].copy())

@@ -83,9 +83,8 @@ class Model:
         t = np.asarray(t_s, dtype=np.float64)
         bp = np.asarray(self.lung_breakpoints, dtype=np.float64)
         p = np.interp(t, bp[:, 0], bp[:, 1]) if bp.shape[0] > 1 else np.full_like(t, bp[0, 1])
-        if self.lung_onset_s > 0:
-            ramp = 0.5 * (1.0 - np.cos(np.pi * np.clip(t / self.lung_onset_s, 0.0, 1.0)))
-            p = p * ramp
+        if self.lung_onset_s > 0:  # a raised-cosine onset ramp over lung_onset_s
+            p = p * (0.5 * (1.0 - np.cos(np.pi * np.clip(t / self.lung_onset_s, 0.0, 1.0))))
         return p
 
 
@@ -97,10 +96,7 @@ def _breakpoints(value):
 
 def activation_from_config(act_cfg: dict) -> posture.Activation:
     """Constant levels or breakpoints per muscle -> one posture.Activation table."""
-    times = {0.0}
-    for v in act_cfg.values():
-        if isinstance(v, list):
-            times |= {float(t) for t, _ in v}
+    times = {0.0} | {float(t) for v in act_cfg.values() if isinstance(v, list) for t, _ in v}
     t = np.array(sorted(times))
     cols = {}
     for m in posture.MUSCLES:
@@ -113,8 +109,7 @@ def activation_from_config(act_cfg: dict) -> posture.Activation:
 def build_model(cfg: dict, activation: posture.Activation | None = None) -> Model:
     """Resolve a (validated) configuration into a Model.  ``activation`` overrides the config's
     [activation] (the EMG front end passes its activations here)."""
-    tp_kwargs = {k: v for k, v in cfg["tract"].items() if k != "subglottal"}
-    tp = tract.TractParams(**tp_kwargs)
+    tp = tract.TractParams(**{k: v for k, v in cfg["tract"].items() if k != "subglottal"})
     sr = int(cfg["sample_rate_Hz"])
     score = score_from_config(cfg)
     targets = None

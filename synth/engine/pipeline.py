@@ -5,9 +5,7 @@ the posture model is integrated over the block (from the state the last block en
 track becomes the control-rate drive of the coupled numba kernel (:mod:`synth.engine.kernels`),
 and the block's signals go to a *sink* (memory for the Python API, signals.npz for ``synth
 run``), so memory stays bounded however long the run.  ``run(..., threads=2)`` (``synth run``'s
-default on two cores) pipelines the loop on one executor of two threads: the next block is
-prepared and the last one emitted while the kernel runs, with the same calls in the same order,
-so the outputs are the same bytes (:func:`run`).
+default on two cores) pipelines the loop, to the same bytes (:func:`run`).
 """
 
 from __future__ import annotations
@@ -44,15 +42,13 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
 
     ``threads = 1`` (the default: the Python API, a sweep's workers) writes each block between
     two blocks; ``threads = 2`` pipelines the run on an executor of two threads, made here and
-    joined before this returns or raises: the next block is prepared (:meth:`Engine.prepare`:
-    posture, drive, noise) and the last one emitted into the sink (:meth:`Engine.emit`) while the
-    kernel computes this one on the calling thread, each call in the serial loop's order, hence
-    the same outputs.  One block is emitted at a time, from one of two output buffers, so a
-    buffer is never written while it is read.  An error of either task is raised here, the same
-    exception object.  The summary's timing then has ``posture_s`` on the executor, and adds
-    ``write_s`` (the emits' time), ``wait_prepare_s`` (the kernel waiting for a prepared block)
-    and ``run_s`` (the wall time of the loop); ``io_s`` is the time the kernel waited for an
-    emit.
+    joined before this returns or raises: the next block is prepared (:meth:`Engine.prepare`) and
+    the last one emitted (:meth:`Engine.emit`, one at a time, from one of two output buffers)
+    while the kernel computes this one on the calling thread, each call in the serial loop's
+    order, hence the same outputs; an error of either task is raised here, the same exception
+    object.  The summary's timing (s) then has ``posture_s`` on the executor, and adds
+    ``write_s`` (the emits), ``wait_prepare_s`` (the kernel waiting for a prepared block) and
+    ``run_s`` (the loop's wall time); ``io_s`` is the kernel's wait for an emit.
 
     ``cancel`` (a threading.Event, or anything with ``is_set()``): looked at before each block;
     once set, the run stops there with :class:`RunCancelled` (synth studio: a request whose client
@@ -84,7 +80,7 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
         ahead = ex.submit(engine.prepare, 0, 0)
         if warm is not None:
             ex.submit(warm)
-        bufs, k = [], 0
+        bufs, k = [None, None], 0
         with Progress(model.duration_s, "synthesis", enabled=progress) as bar:
             while not engine.done:
                 _check_cancel(cancel)
@@ -93,8 +89,6 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
                 wait["prepare"] += time.perf_counter() - c
                 ahead = ex.submit(engine.prepare, k + 1, block[2]) if block[2] < engine.n_total else None
                 n = block[2] - block[1]
-                if len(bufs) < 2:
-                    bufs.append(None)
                 if bufs[k % 2] is None or bufs[k % 2].shape[1] < n:  # (the emit of block k - 2 is done)
                     bufs[k % 2] = np.empty((SK.N_OUT, n))
                 buf = bufs[k % 2]

@@ -30,13 +30,9 @@ class Progress:
             return
         self._last = now
         frac = min(1.0, self.done / self.total) if self.total > 0 else 1.0
-        width = 30
-        bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-        elapsed = now - self._t0
-        sys.stderr.write(
-            f"\r{self.label} [{bar}] {frac * 100:5.1f}% {self.done:.2f}/{self.total:.2f} {self.unit}"
-            f" {elapsed:.1f} s"
-        )
+        bar = "#" * int(frac * 30) + "-" * (30 - int(frac * 30))
+        line = f"\r{self.label} [{bar}] {frac * 100:5.1f}% {self.done:.2f}/{self.total:.2f} {self.unit}"
+        sys.stderr.write(f"{line} {now - self._t0:.1f} s")
         sys.stderr.flush()
 
     def __exit__(self, *exc):

@@ -20,9 +20,8 @@ class Sink(Protocol):
     index ``i0`` (global), its times ``t_s`` (s, shape (n,)) and the output rows ``out``
     (shape (SK.N_OUT, n), float64; the row of each signal is KERNEL_ROWS[key]).  ``t_s`` and
     ``out`` are valid only during the call (views into buffers the engine may reuse for the next
-    block): a sink copies what it keeps.  A
-    sink must not raise for a well-formed block; if it does, the run stops with that error and
-    the sink's owner cleans up (NpzSink.abort).
+    block): a sink copies what it keeps.  A sink must not raise for a well-formed block; if it
+    does, the run stops with that error and the sink's owner cleans up (NpzSink.abort).
     """
 
     def write(self, i0: int, t_s: np.ndarray, out: np.ndarray) -> None: ...
