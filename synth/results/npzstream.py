@@ -44,8 +44,7 @@ def _npy_header(dtype: np.dtype, n: int) -> bytes:
     """The .npy (format 1.0) header of a 1-D C-ordered array of n items, padded to 64 bytes."""
     d = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (n,)}
     body = repr(d).encode("latin1")
-    total = 10 + len(body) + 1
-    pad = (-total) % 64
+    pad = -(10 + len(body) + 1) % 64  # the magic, version and length (10 bytes), the body, its newline
     body = body + b" " * pad + b"\n"
     return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(body)) + body
 
@@ -150,11 +149,8 @@ class NpzStream:
             raise ValueError(f"{self.path}: arrays not filled: {', '.join(short)}")
         try:
             self._finish()
-        except BaseException:
-            self.abort()
-            raise
-        fd, self.fd = self.fd, None
-        os.close(fd)  # (NFS may report a failed write only here: an OSError, the descriptor closed)
+        finally:
+            self.abort()  # (NFS may report a failed write only here: an OSError, the descriptor closed)
 
     def _finish(self) -> None:
         central = []
@@ -173,7 +169,7 @@ class NpzStream:
         _pwrite_all(self.fd, cd + z64_end + locator + eocd, cd_pos, self.path)
 
     def abort(self) -> None:
-        """Close the file without finishing it (idempotent; the caller removes it)."""
+        """Close the file (idempotent): after :meth:`close` finished it, or unfinished (the caller removes it)."""
         if self.fd is not None:
             fd, self.fd = self.fd, None
             os.close(fd)

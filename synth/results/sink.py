@@ -29,7 +29,6 @@ class NpzSink:
 
     def __init__(self, path: Path, n: int, keys: tuple = SIGNAL_KEYS):
         self.path = Path(path)
-        self.n = n
         self.keys = tuple(keys)
         self.npz = NpzStream(self.path, {k: (np.float64 if k == "t_s" else SIGNAL_DTYPE, n) for k in self.keys})
         self.rows = np.array([signal_row(k) for k in self.keys[1:]])
@@ -47,14 +46,12 @@ class NpzSink:
             self.npz.append(k, row)
 
     def close(self) -> None:
-        self.npz.close()
-        self._check_complete()
-
-    def _check_complete(self) -> None:
-        """A write that the file system cut short without an error (a file-size limit or a full
-        disk reached inside the last write) leaves the archive without its end: refuse it."""
+        """Finish signals.npz.  A write that the file system cut short without an error (a
+        file-size limit or a full disk reached inside the last write) leaves the archive without
+        its end: refused."""
         import zipfile
 
+        self.npz.close()
         try:
             with zipfile.ZipFile(self.path) as z:
                 ok = len(z.infolist()) == len(self.keys)
