@@ -11,10 +11,6 @@ import numpy as np
 EVENTS_FILE = "events.TextGrid"
 
 
-def _finite_or_none(x: float):
-    return float(x) if np.isfinite(x) else None
-
-
 def events_textgrid(model, t_s, contact_m2, stops: list[dict]):
     """The events of a scored run as a corpora.textgrid.TextGrid over [0, duration]:
 
@@ -53,19 +49,15 @@ def events_textgrid(model, t_s, contact_m2, stops: list[dict]):
                                IntervalTier("vot", tiled(vot, 0.0, dur))))  # fmt: skip
 
 
-def write_events(path: Path, model, t_s, contact_m2) -> list[dict]:
-    """Write a scored run's events.TextGrid (:func:`events_textgrid`) from its contact area
-    (``t_s``, ``contact_m2``: the full signal or taps.ContactOutlineTap's outline) and return the per-stop
-    measures (analysis.stop_measures; an undefined value as None) for run.json."""
+def write(done, path: Path) -> dict:
+    """events.TextGrid of a finished scored run (:func:`events_textgrid`) from its contact outline
+    (the "outline" tap, taps.ContactOutlineTap); run.json's "stops": the per-stop measures
+    (analysis.stop_measures; an undefined value as None)."""
     from corpora.textgrid import write_textgrid
 
     from ..measures import analysis
 
-    stops = analysis.stop_measures(t_s, contact_m2, model.score.stops())
-    write_textgrid(path, events_textgrid(model, t_s, contact_m2, stops))
-    return [{k: _finite_or_none(v) for k, v in s.items()} for s in stops]
-
-
-def write(done, path: Path) -> dict:
-    """events.TextGrid of a finished scored run (the "outline" tap); run.json's "stops"."""
-    return {"stops": write_events(path, done.model, *done.taps["outline"])}
+    t_s, contact_m2 = done.taps["outline"]
+    stops = analysis.stop_measures(t_s, contact_m2, done.model.score.stops())
+    write_textgrid(path, events_textgrid(done.model, t_s, contact_m2, stops))
+    return {"stops": [{k: float(v) if np.isfinite(v) else None for k, v in s.items()} for s in stops]}

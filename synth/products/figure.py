@@ -33,7 +33,9 @@ def extra(config: dict, folder: Path) -> dict | None:
 
 def write(done, path: Path) -> dict:
     """figure.png of a finished run."""
-    png.save(_plot(done.taps["envelopes"], done.model, extra(done.config, done.folder)), path)
+    from ..display.run import plot_run
+
+    png.save(plot_run(done.taps["envelopes"], done.model, extra(done.config, done.folder)), path)
     return {}
 
 
@@ -57,18 +59,14 @@ def envelopes(signals: Path, model) -> dict:
 def redraw(folder, model, config: dict) -> Path:
     """Draw ``folder``'s figure.png again from its signals.npz and emg.npz (``model``: the run's
     Model, built from run.json; ``config``: run.json's config), written atomically."""
+    from ..display.run import plot_run
+
     folder = Path(folder)
     tmp = folder / ".figure.png.tmp"
-    fig = _plot(envelopes(folder / "signals.npz", model), model, extra(config, folder))
+    fig = plot_run(envelopes(folder / "signals.npz", model), model, extra(config, folder))
     try:
         png.save(fig, tmp)
         os.replace(tmp, folder / "figure.png")
     finally:
         tmp.unlink(missing_ok=True)
     return folder / "figure.png"
-
-
-def _plot(tr, model, ext):
-    from ..display import run
-
-    return run.plot_run(tr, model, ext)

@@ -64,9 +64,7 @@ def encode(rgba: np.ndarray, dpi: float | None = None, software: str | None = No
 def write(path: str | Path, rgba: np.ndarray, dpi: float | None = None, software: str | None = None) -> Path:
     """Write :func:`encode`'s PNG of ``rgba`` to ``path`` (one write of the whole file)."""
     path = Path(path)
-    data = encode(rgba, dpi, software)
-    with open(path, "wb") as f:
-        f.write(data)
+    path.write_bytes(encode(rgba, dpi, software))
     return path
 
 

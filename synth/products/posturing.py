@@ -48,17 +48,10 @@ def parse_levels(items, option: str = "--activate") -> dict:
 
 
 @translating
-def step_response(levels: dict, duration_s: float, param_set: str = posture.DEFAULT_SET,
-                  dt_s: float = posture.DEFAULT_DT_S) -> posture.PostureTrack:
-    """Activations stepped on at t = 0 from the cadaveric equilibrium."""
-    p = posture.parameter_set(param_set)
-    return posture.simulate(posture.Activation.constant(**levels), duration_s, p, dt_s=dt_s)
-
-
-@translating
 def write_posture(out, levels: dict, duration_s: float, *, param_set: str = posture.DEFAULT_SET,
                   dt_s: float = posture.DEFAULT_DT_S, force: bool = False) -> dict:
-    """``synth posture``: OUT/posture.npz, OUT/posture.png and OUT/run.json."""
+    """``synth posture``: OUT/posture.npz, OUT/posture.png and OUT/run.json of the activations
+    ``levels`` stepped on at t = 0 from the cadaveric equilibrium."""
     import glottis
 
     from ..display import posture as display
@@ -68,7 +61,8 @@ def write_posture(out, levels: dict, duration_s: float, *, param_set: str = post
     fold_m = glottis.BodyCoverParams().rest_length_m
     config = {"command": "posture", "activate": levels, "duration_s": duration_s,
               "posture_parameter_set": param_set, "dt_s": dt_s, "glottal_angle_fold_length_m": fold_m}  # fmt: skip
-    track = step_response(levels, duration_s, param_set, dt_s)
+    p = posture.parameter_set(param_set)
+    track = posture.simulate(posture.Activation.constant(**levels), duration_s, p, dt_s=dt_s)
     signals = track.as_dict()
     # one glottal-angle definition for posture.npz and signals.npz: 2 atan(xi02 / L), L the glottis
     # model's rest length (here the default fold's, as a synth run without [glottis] uses)
@@ -82,21 +76,16 @@ def write_posture(out, levels: dict, duration_s: float, *, param_set: str = post
 
 
 @translating
-def figure4_states(param_set: str = posture.DEFAULT_SET):
-    """Settled states for each Fig. 4 case: [(title, levels, state, derived)]."""
-    p = posture.parameter_set(param_set)
-    cases = []
-    for title, levels in FIGURE4_CASES:
-        tr = posture.simulate(posture.Activation.constant(**levels), SETTLE_S, p)
-        cases.append((title, levels, tr.state[-1], tr.derived[-1]))
-    return p, cases
-
-
-@translating
 def write_figure4(out, *, param_set: str = posture.DEFAULT_SET, force: bool = False) -> None:
+    """``synth posture --figure4``: OUT/figure4.png, each FIGURE4_CASES case settled for SETTLE_S
+    from the cadaveric equilibrium, and OUT/run.json."""
     from ..display import posture as display
 
-    p, cases = figure4_states(param_set)
+    p = posture.parameter_set(param_set)
+    cases = []
+    for title, levels in FIGURE4_CASES:  # (title, levels, state, derived): display.plot_figure4's cases
+        tr = posture.simulate(posture.Activation.constant(**levels), SETTLE_S, p)
+        cases.append((title, levels, tr.state[-1], tr.derived[-1]))
     with atomic_output_folder(out, force) as tmp:
         png.save(display.plot_figure4(cases, p), tmp / "figure4.png")
         write_json(tmp / "run.json", provenance({"command": "posture --figure4", "posture_parameter_set": param_set,
