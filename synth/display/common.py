@@ -35,8 +35,5 @@ def padded(lo, hi, margin=0.05):
     """matplotlib's default data margins (5 % each side)."""
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return -1.0, 1.0
-    if hi <= lo:
-        d = abs(lo) * margin or 1.0
-        return lo - d, hi + d
-    d = (hi - lo) * margin
+    d = (hi - lo) * margin if hi > lo else (abs(lo) * margin or 1.0)
     return lo - d, hi + d

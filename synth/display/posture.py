@@ -88,10 +88,8 @@ def plot_figure4(cases, params) -> Figure:
             t = params.tissue(m)
             for side in (+1, -1):
                 p0 = geometry.attachment(params, state, m, side) * 1e3
-                if m == "CT":
-                    d = np.array([0.0, -1.0])  # CT pulls the arytenoids backwards (TH2007 Fig. 4)
-                else:
-                    d = np.array([side * t.alpha, t.beta])
+                # CT pulls the arytenoids backwards (TH2007 Fig. 4); the others along their line
+                d = np.array([0.0, -1.0] if m == "CT" else [side * t.alpha, t.beta])
                 d = d / (np.hypot(*d) or 1.0) * 5.0 * a
                 ax.annotate(
                     "", xy=p0 + d, xytext=p0,

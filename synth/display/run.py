@@ -131,8 +131,7 @@ def plot_run(tr, model, extra=None) -> Figure:
         ax.set_ylabel("activation")
         ax.legend(fontsize=7, ncol=5, loc="upper right")
     if scored:
-        art = _articulation_panels(fig, gs, n_extra, model, xlim)
-        _narrowest_area(art[0], tr, model)
+        _articulation_panels(fig, gs, n_extra, model, xlim, tr)
     n_extra += n_art  # the panels below move down by the articulation's rows
     ax = fig.add_subplot(gs[n_extra, 0])  # the area function
     a = model.supra_area_m2 * 1e4
@@ -159,13 +158,14 @@ def plot_run(tr, model, extra=None) -> Figure:
     return fig
 
 
-def _articulation_panels(fig, gs, row, model, xlim) -> list:
+def _articulation_panels(fig, gs, row, model, xlim, tr) -> None:
     """A scored run's tract over time, in two full-width rows from gridspec row ``row``: the
-    narrowest supraglottal area (log cm²; its line is the signals', :func:`_narrowest_area`) with
-    the place of the narrowest section (distance from the glottis, twin axis), and
-    the area function as an image (time by distance from the glottis, colour log10 cm²), from
-    ``model.art_areas_m2`` (ART_TIMES times).  Closures (closing_s..release_s of ``model.stops``)
-    are shaded, releases drawn as vertical lines.  ``model``: a RunFigureModel.  Returns the axes."""
+    narrowest supraglottal area (log cm²: the traces' ``min_tract_area_m2`` where ``tr`` has it,
+    else from ``model.art_areas_m2``) with the place of the narrowest section (distance from the
+    glottis, twin axis), and the area function as an image (time by distance from the glottis,
+    colour log10 cm²), from ``model.art_areas_m2`` (ART_TIMES times).  Closures
+    (closing_s..release_s of ``model.stops``) are shaded, releases drawn as vertical lines.
+    ``model``: a RunFigureModel."""
     from matplotlib.colors import Normalize
 
     dur = model.n_samples / model.sr_Hz
@@ -177,8 +177,7 @@ def _articulation_panels(fig, gs, row, model, xlim) -> list:
 
     place_cm = (narrowest(areas)[1] + 0.5) * dz_cm
     stops = list(model.stops)
-    if xlim is None:
-        xlim = padded(0.0, dur)
+    xlim = xlim or padded(0.0, dur)
 
     def box(r):  # the row's box, narrowed on the right for the twin axis and the colour bar
         b = gs[r, :].get_position(fig)
@@ -194,8 +193,7 @@ def _articulation_panels(fig, gs, row, model, xlim) -> list:
     ax.set_ylabel("narrowest\narea (cm²)", fontsize=8)
     ax.tick_params(labelsize=7, labelbottom=False)
     title = "tract over time: narrowest area (black), its place (blue)"
-    if stops:
-        title += "; closures shaded, releases red"
+    title += "; closures shaded, releases red" if stops else ""
     # a text, not set_title: a title is placed by the twin's tight bounding box (half a second)
     ax.text(0.5, 1.0 + 5.0 / (72.0 * fig.get_figheight() * ax.get_position().height), title, transform=ax.transAxes,
             ha="center", va="bottom", fontsize=9)  # fmt: skip
@@ -224,12 +222,7 @@ def _articulation_panels(fig, gs, row, model, xlim) -> list:
     fig.colorbar(im, cax=cax)
     cax.tick_params(labelsize=7)
     cax.set_ylabel("log10 area (cm²)", fontsize=7)
-    return [ax, twin, ax2, cax]
-
-
-def _narrowest_area(ax, tr, model) -> None:
-    """The narrowest supraglottal area over time (log cm²) into the articulation's first panel:
-    the run's ``min_tract_area_m2`` where the traces have it, else from ``model.art_areas_m2``."""
+    # the narrowest area's line in the first panel, drawn last
     if "min_tract_area_m2" in tr:
         tm, am = tr["min_tract_area_m2"]
         tm, am = np.asarray(tm, dtype=np.float64), np.asarray(am, dtype=np.float64) * 1e4
