@@ -293,26 +293,18 @@ def score_from_textgrid(path, *, tier: str | None = None, table=None, duration_s
     path : str or Path
         A Praat TextGrid (long or short text format, UTF-8 or UTF-16), e.g. a forced aligner's.
     tier : str, optional
-        The phone tier's name; by default the interval tier named "phones" or "phone" (any
-        case), else the only interval tier.
+        The phone tier's name (:func:`phone_tier`).
     table : str, Path or dict, optional
-        Labels to add to or override in the built-in table :data:`LABELS`: the path of a CSV of
-        rows label,kind,preset_or_place (kind "vowel", "stop" or "none"; a preset of
-        :data:`VOWEL_PRESETS`; a place of :data:`PLACES`) or a dict {label: (kind, preset or
-        place)}.
+        Labels to add to or override in the built-in table :data:`LABELS` (:func:`table_from`):
+        the path of a CSV of rows label,kind,preset_or_place (kind "vowel", "stop" or "none"; a
+        preset of :data:`VOWEL_PRESETS`; a place of :data:`PLACES`) or a dict.
     duration_s : float, optional
-        The run's duration: a phone tier of more than :func:`max_intervals` intervals is refused
-        (after the file is read, before the score is built).
+        The run's duration: a phone tier of more than :func:`max_intervals` intervals is refused.
 
     Returns
     -------
     dict
-        {"vowel": [[t_s, preset], ...] (two breakpoints per vowel interval, at its edges; times
-        increase, see the module's semantics for abutting vowels),
-        "constriction": [{"place", "closing_s", "release_s", "area_m2": 0.0}, ...] (one per stop
-        interval, closing at its start and released at its end), "phones": [(xmin_s, xmax_s,
-        label, kind), ...] (every interval, for provenance)}.  Times are the TextGrid's own, in
-        seconds.
+        :func:`score_from_tier`'s score, its times the TextGrid's own (s).
 
     Raises
     ------
