@@ -276,3 +276,28 @@ def test_the_acoustic_onset_of_an_h_initial_run_is_where_its_aspiration_starts()
             m["onset_1_s"] - m["acoustic_onset_s"])
     t = np.arange(1000) / 1000.0
     assert math.isnan(analysis.acoustic_onset_s(t, np.zeros(1000)))
+
+
+def test_a_worker_reads_the_base_emg_once_and_its_runs_are_the_same_as_read_afresh(monkeypatch):
+    """build_run keeps the base's parsed EMG in the process (synth.sweep.experiments._BASE_EMG): the
+    file is opened once for several runs, and each run's configuration and activations are those
+    of a run that read the file itself."""
+    import corpora.formats
+
+    from synth.sweep import experiments as E
+
+    exp = E.load_experiment(Path(__file__).parents[1] / "examples" / "voice_onset_sweep.toml")
+    runs = E.design_runs(exp)[:3]
+    opens = []
+    real = corpora.formats.open_bytes
+    monkeypatch.setattr(corpora.formats, "open_bytes", lambda *a, **k: opens.append(a) or real(*a, **k))
+    monkeypatch.setattr(E, "_BASE_EMG", {})
+    kept = [E.build_run(exp, r["factors"], origin="run") for r in runs]
+    assert len(opens) == 1
+    for r, (cfg, act, peaks) in zip(runs, kept):
+        E._BASE_EMG.clear()  # read afresh
+        cfg1, act1, peaks1 = E.build_run(exp, r["factors"], origin="run")
+        assert cfg == cfg1 and peaks.keys() == peaks1.keys()
+        assert all(np.array_equal(peaks[k], peaks1[k]) for k in peaks)
+        assert np.array_equal(act.values, act1.values) and np.array_equal(act.t_s, act1.t_s)
+    assert len(opens) == 1 + len(runs)

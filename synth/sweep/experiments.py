@@ -314,6 +314,11 @@ def design_runs(exp: dict) -> list:
     return list(iter_runs(exp))
 
 
+#: the base's EMG source this process read last, by (path, bundled): each run of a sweep processes
+#: the same recording (Scenario.with_factors's rule), so a worker reads and parses the file once
+_BASE_EMG: dict = {}
+
+
 def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: str = "experiment"):
     """(config, activation or None, EMG peaks) of one run of the experiment: the base case with
     ``factors`` applied (synth.scenario.core.apply_factors, the same language as
@@ -346,7 +351,14 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
         return cfgmod.resolve(check, origin), None, None
     if is_emg:
         emg_path = None if base["emg"] == "bundled" else base["emg"]
-        sc = Scenario(sources.EmgSource(emg_path, channels=base.get("channels")), raw, origin)
+        src = sources.EmgSource(emg_path, channels=base.get("channels"))
+        held = _BASE_EMG.get((src.path, src.bundled))
+        if held is not None:  # this process has read and parsed the base's EMG file already: not again
+            src = sources.EmgSource(src.path, recording=held.recording, sha=held.sha,
+                                    bundled=held.bundled, channels=src.channels)  # fmt: skip
+        sc = Scenario(src, raw, origin)
+        _BASE_EMG.clear()
+        _BASE_EMG[(src.path, src.bundled)] = src  # its recording parsed (one base a process)
         return sc.config, sc.activation, emg_peaks(sc.emg_activation)
     return cfgmod.resolve(raw, origin), None, emg_peaks(None)
 
