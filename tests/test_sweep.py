@@ -301,3 +301,34 @@ def test_a_worker_reads_the_base_emg_once_and_its_runs_are_the_same_as_read_afre
         assert all(np.array_equal(peaks[k], peaks1[k]) for k in peaks)
         assert np.array_equal(act.values, act1.values) and np.array_equal(act.t_s, act1.t_s)
     assert len(opens) == 1 + len(runs)
+
+
+def test_a_worker_reads_the_base_emg_again_once_the_file_has_changed(tmp_path, monkeypatch):
+    """The kept recording is the file's as it was read: an edited file (a long-lived scheduler's
+    worker, a second sweep) is read again."""
+    import shutil
+
+    import corpora
+    import corpora.formats
+
+    from synth.sweep import experiments as E
+
+    emg = tmp_path / "emg.csv"
+    shutil.copy(corpora.HIHIHI_EMG, emg)
+    exp_file = tmp_path / "exp.toml"
+    exp_file.write_text(f'[base]\nemg = "{emg}"\nconfig = "{corpora.HIHIHI_CONFIG}"\n\n'
+                        '[factors]\n"hold.IA" = [0.3, 0.4]\n')  # fmt: skip
+    exp = E.load_experiment(exp_file)
+    runs = E.design_runs(exp)
+    opens = []
+    real = corpora.formats.open_bytes
+    monkeypatch.setattr(corpora.formats, "open_bytes", lambda *a, **k: opens.append(a) or real(*a, **k))
+    monkeypatch.setattr(E, "_BASE_EMG", {})
+    first = E.build_run(exp, runs[0]["factors"], origin="run")
+    E.build_run(exp, runs[1]["factors"], origin="run")
+    assert len(opens) == 1
+    text = emg.read_text().splitlines()
+    emg.write_text("\n".join(text[:-400]) + "\n")  # the same file, 400 samples shorter
+    again = E.build_run(exp, runs[0]["factors"], origin="run")
+    assert len(opens) == 2
+    assert again[1].t_s.size < first[1].t_s.size

@@ -85,9 +85,10 @@ class Source(Protocol):
 
 
 def read_only_activation(act):
-    """A copy of ``act`` whose arrays are read-only (a scenario's, which its variants share)."""
-    if act is None:
-        return None
+    """``act`` if its arrays are read-only, else a copy whose arrays are (a scenario's, which its
+    variants share)."""
+    if act is None or not (act.t_s.flags.writeable or act.values.flags.writeable):
+        return act
     t, v = np.array(act.t_s), np.array(act.values)
     t.setflags(write=False)
     v.setflags(write=False)
@@ -185,7 +186,7 @@ class ArraySource:
 
     def resolve(self, raw: dict, origin: str) -> Resolved:
         cfg = cfgmod.resolve(raw, origin)
-        act = read_only_activation(self.activation)
+        act = self.activation = read_only_activation(self.activation)  # copied once, shared by the variants
         cols = {f"activation_{m}": act.values[:, i] for i, m in enumerate(posture.MUSCLES)}
         prov = {"activation_input": {"file": ACTIVATIONS_FILE, "sha256": None}, **_source_key(self.kind)}
         record = dict(cfg, activation=ACTIVATIONS_FILE)  # run.json: the table beside it, not [activation]
@@ -326,7 +327,9 @@ class EmgSource:
             prov["emg_input"]["mvc_file"] = {"file": cfg["emg"]["mvc_file"], "sha256": sha256(cfg["emg"]["mvc_file"]),
                                              "mvc": dict(getattr(act, "mvc", {}))}  # fmt: skip
         table = posture.Activation.from_arrays(t_rel, **act.activation)  # (the figure reads emg.npz: synth.products.figure)
-        return Resolved(cfg, raw, read_only_activation(table), record, {**prov, **_source_key(self.kind)},
+        table.t_s.setflags(write=False)  # made here: read-only in place, not copied
+        table.values.setflags(write=False)
+        return Resolved(cfg, raw, table, record, {**prov, **_source_key(self.kind)},
                         {STORED_RECORDING: arrays}, {"emg_log.txt": "\n".join(act.log) + "\n"},
                         {"emg_input": STORED_RECORDING} if stored else {}, act, rec)  # fmt: skip
 

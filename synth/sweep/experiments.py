@@ -314,8 +314,9 @@ def design_runs(exp: dict) -> list:
     return list(iter_runs(exp))
 
 
-#: the base's EMG source this process read last, by (path, bundled): each run of a sweep processes
-#: the same recording (Scenario.with_factors's rule), so a worker reads and parses the file once
+#: the base's EMG source this process read last, by its file (path, inode, size, modification
+#: time) and the rate it was read at: each run of a sweep processes the same recording
+#: (Scenario.with_factors's rule), so a worker reads and parses the file once while it is unchanged
 _BASE_EMG: dict = {}
 
 
@@ -352,13 +353,19 @@ def build_run(exp: dict, factors: dict, *, validate_only: bool = False, origin: 
     if is_emg:
         emg_path = None if base["emg"] == "bundled" else base["emg"]
         src = sources.EmgSource(emg_path, channels=base.get("channels"))
-        held = _BASE_EMG.get((src.path, src.bundled))
-        if held is not None:  # this process has read and parsed the base's EMG file already: not again
+        try:  # the file as it is now (a worker of a long-lived scheduler may see it edited) at the rate read
+            st = os.stat(src.path)
+            key = (str(src.path), src.bundled, st.st_ino, st.st_size, st.st_mtime_ns, raw["emg"].get("sample_rate_Hz"))
+        except (OSError, ValueError):
+            key = None  # the read itself names the problem
+        held = _BASE_EMG.get(key) if key is not None else None
+        if held is not None:  # this process has read and parsed this very file already: not again
             src = sources.EmgSource(src.path, recording=held.recording, sha=held.sha,
                                     bundled=held.bundled, channels=src.channels)  # fmt: skip
         sc = Scenario(src, raw, origin)
         _BASE_EMG.clear()
-        _BASE_EMG[(src.path, src.bundled)] = src  # its recording parsed (one base a process)
+        if key is not None:
+            _BASE_EMG[key] = src  # its recording parsed (one base a process)
         return sc.config, sc.activation, emg_peaks(sc.emg_activation)
     return cfgmod.resolve(raw, origin), None, emg_peaks(None)
 
