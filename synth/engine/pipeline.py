@@ -54,9 +54,9 @@ def run(model: Model, sink, *, progress: bool | None = None, block_s: float = BL
     once set, the run stops there with :class:`RunCancelled` (synth studio: a request whose client
     has gone).  ``warm``: a callable run once on the executor while the kernel runs (threads = 2;
     synth.scenario.writing imports the figure's module with it); its error is left to whoever
-    needs what it prepared.  ``engine``: an :class:`Engine` of ``model`` made already, which
-    ``block_s`` and ``keep_posture`` made (synth.scenario.writing makes it before the sink opens
-    signals.npz)."""
+    needs what it prepared.  ``engine``: an :class:`Engine` of ``model`` made already, with its
+    own block size and posture keeping (``block_s`` and ``keep_posture`` are then not used;
+    synth.scenario.writing makes it before the sink opens signals.npz)."""
     if threads not in (1, 2):
         raise InputError(f"threads = {threads!r} is outside the allowed values 1 (serial) and 2 (pipelined)")
     if engine is None:
